@@ -1,0 +1,180 @@
+//! Boundary particles sampled from the solids' shapes, and the fluid lattice.
+//!
+//! Walls are represented by `layers` rows of dummy particles parallel to each fluid-facing
+//! edge, at depths (k + ½)·dx inside the solid, so that a fluid particle next to a wall finds a
+//! full kernel support. Rows are extended past the edge ends and clipped to the solid, which
+//! fills the corners; candidates closer than dx/2 to an accepted particle are dropped.
+
+use crate::scene::geometry::{in_polygon, Edge, SolidGeometry};
+use crate::scene::Region;
+use std::collections::HashMap;
+
+/// One sampled boundary particle.
+#[derive(Clone, Copy, Debug)]
+pub struct WallSample {
+    pub pos: [f64; 2],
+    /// Unit normal into the fluid.
+    pub normal: [f64; 2],
+    /// Depth below the wall surface (m).
+    pub depth: f64,
+}
+
+/// Rejects points closer than `min_dist` to an accepted one (hash grid of cell `min_dist`).
+#[derive(Default)]
+pub struct Spacing {
+    cells: HashMap<(i64, i64), Vec<[f64; 2]>>,
+    min_dist: f64,
+}
+
+impl Spacing {
+    pub fn new(min_dist: f64) -> Self {
+        Spacing {
+            cells: HashMap::new(),
+            min_dist,
+        }
+    }
+    fn key(&self, p: [f64; 2]) -> (i64, i64) {
+        (
+            (p[0] / self.min_dist).floor() as i64,
+            (p[1] / self.min_dist).floor() as i64,
+        )
+    }
+    /// Accepts `p` (and remembers it) unless an accepted point lies within `min_dist`.
+    pub fn try_insert(&mut self, p: [f64; 2]) -> bool {
+        let (cx, cy) = self.key(p);
+        let d2 = self.min_dist * self.min_dist * (1.0 - 1e-9);
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                if let Some(v) = self.cells.get(&(cx + dx, cy + dy)) {
+                    if v.iter()
+                        .any(|q| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) < d2)
+                    {
+                        return false;
+                    }
+                }
+            }
+        }
+        self.cells.entry((cx, cy)).or_default().push(p);
+        true
+    }
+}
+
+/// Samples `layers` rows of particles under each edge of a solid, clipped by `inside`.
+pub fn sample_walls(
+    edges: &[Edge],
+    inside: impl Fn([f64; 2]) -> bool,
+    dx: f64,
+    layers: usize,
+    spacing: &mut Spacing,
+) -> Vec<WallSample> {
+    let mut out = vec![];
+    for e in edges {
+        let ex = [e.b[0] - e.a[0], e.b[1] - e.a[1]];
+        let len = (ex[0] * ex[0] + ex[1] * ex[1]).sqrt();
+        if len == 0.0 {
+            continue;
+        }
+        let t = [ex[0] / len, ex[1] / len];
+        // Keep the particles an exact fraction of the edge apart, so edges meet cleanly.
+        let nseg = (len / dx).round().max(1.0) as i64;
+        let ds = len / nseg as f64;
+        let ext = layers as i64 + 1;
+        for k in 0..layers {
+            let depth = (k as f64 + 0.5) * dx;
+            for m in -ext..nseg + ext {
+                let s = (m as f64 + 0.5) * ds;
+                let p = [
+                    e.a[0] + s * t[0] - depth * e.n[0],
+                    e.a[1] + s * t[1] - depth * e.n[1],
+                ];
+                if inside(p) && spacing.try_insert(p) {
+                    out.push(WallSample {
+                        pos: p,
+                        normal: e.n,
+                        depth,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Fluid particles on a square lattice of spacing dx filling `regions`, dropping those within
+/// 0.45·dx of (or inside) any of `solids` and any of the `bodies` polygons.
+pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec<[f64; 2]> {
+    let mut out = vec![];
+    let mut spacing = Spacing::new(0.5 * dx);
+    let keep = |p: [f64; 2]| !solids.iter().any(|g| g.contains(p, -0.45 * dx));
+    for r in regions {
+        let (min, max, poly): ((f64, f64), (f64, f64), Option<Vec<[f64; 2]>>) = match r {
+            Region::Rectangle { min, max } => (*min, *max, None),
+            Region::Polygon { points } => {
+                let xs = points.iter().map(|p| p.0);
+                let ys = points.iter().map(|p| p.1);
+                (
+                    (
+                        xs.clone().fold(f64::MAX, f64::min),
+                        ys.clone().fold(f64::MAX, f64::min),
+                    ),
+                    (xs.fold(f64::MIN, f64::max), ys.fold(f64::MIN, f64::max)),
+                    Some(points.iter().map(|p| [p.0, p.1]).collect()),
+                )
+            }
+        };
+        let nx = ((max.0 - min.0) / dx).round() as i64;
+        let ny = ((max.1 - min.1) / dx).round() as i64;
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = [min.0 + (i as f64 + 0.5) * dx, min.1 + (j as f64 + 0.5) * dx];
+                if let Some(poly) = &poly {
+                    if !in_polygon(poly, p) {
+                        continue;
+                    }
+                }
+                if keep(p) && spacing.try_insert(p) {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::geometry::solid_geometry;
+    use crate::scene::Shape;
+
+    #[test]
+    fn tank_walls_have_layers_and_no_duplicates() {
+        let dx = 0.1;
+        let g = solid_geometry(
+            &Shape::Polyline {
+                points: vec![(0.0, 1.0), (0.0, 0.0), (1.0, 0.0), (1.0, 1.0)],
+            },
+            3.0 * dx,
+        );
+        let mut sp = Spacing::new(0.5 * dx);
+        let w = sample_walls(&g.edges, |p| g.contains(p, 0.0), dx, 3, &mut sp);
+        // 3 walls of 10 particles × 3 layers, plus the two 3×3 corner blocks.
+        assert_eq!(w.len(), 3 * 10 * 3 + 2 * 9, "{}", w.len());
+        for a in 0..w.len() {
+            for b in a + 1..w.len() {
+                let d = ((w[a].pos[0] - w[b].pos[0]).powi(2) + (w[a].pos[1] - w[b].pos[1]).powi(2))
+                    .sqrt();
+                assert!(d > 0.49 * dx);
+            }
+        }
+        let f = fill_fluid(
+            &[Region::Rectangle {
+                min: (0.0, 0.0),
+                max: (1.0, 0.5),
+            }],
+            dx,
+            &[&g],
+        );
+        assert_eq!(f.len(), 50);
+    }
+}

@@ -1,0 +1,184 @@
+//! Command-line interface (clap). Parses, calls the library, reports; no physics here.
+
+use anyhow::{bail, Context};
+use clap::{Args, Parser, Subcommand};
+use slidewave::compare::{format_table, run_compare, CompareOptions, CompareRequest};
+use slidewave::scene::load_scene;
+use slidewave::sim::{self, RunOptions};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "slidewave",
+    version,
+    about = "ISPH simulator of landslide-generated water waves"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Args, Clone)]
+struct SceneArgs {
+    /// Scene file (.ron).
+    scene: PathBuf,
+    /// Particle spacing (m): rescales the whole scene's resolution; h follows.
+    #[arg(long)]
+    dx: Option<f64>,
+    /// Simulated end time (s).
+    #[arg(long = "end-time")]
+    end_time: Option<f64>,
+    /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3.
+    #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+    set: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scene.
+    Run {
+        #[command(flatten)]
+        s: SceneArgs,
+        /// Output directory (default runs/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress display.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a scene without running it; print the particle counts it would create.
+    Check {
+        #[command(flatten)]
+        s: SceneArgs,
+    },
+    /// Compare simulated series with measured ones (r, MAE, RMSE, NSE, NRMSE).
+    Compare {
+        run_dir: PathBuf,
+        /// Measured CSV file (repeat for several series).
+        #[arg(long, required = true)]
+        data: Vec<PathBuf>,
+        /// Column of the measured file (one per --data).
+        #[arg(long, required = true)]
+        column: Vec<String>,
+        /// Time column of the measured file (default: its first column).
+        #[arg(long = "data-time-column")]
+        data_time_column: Option<String>,
+        /// Simulated file inside RUN_DIR (default gauges.csv).
+        #[arg(long = "sim-file", default_value = "gauges.csv")]
+        sim_file: PathBuf,
+        /// Simulated column (one per --data).
+        #[arg(long = "sim-column", required = true)]
+        sim_column: Vec<String>,
+        /// Multiply simulated time by K (dimensionless comparisons).
+        #[arg(long = "time-scale", default_value_t = 1.0)]
+        time_scale: f64,
+        /// Multiply simulated values by K.
+        #[arg(long = "value-scale", default_value_t = 1.0)]
+        value_scale: f64,
+        /// Add S to the (scaled) simulated time.
+        #[arg(long = "time-shift", default_value_t = 0.0)]
+        time_shift: f64,
+        /// Also fit the best single time lag.
+        #[arg(long = "fit-lag")]
+        fit_lag: bool,
+    },
+    /// Draw the run's gauges, front, bodies and profiles into RUN_DIR/plots.
+    Plot { run_dir: PathBuf },
+}
+
+pub fn main() -> anyhow::Result<i32> {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return Ok(code);
+        }
+    };
+    match cli.cmd {
+        Cmd::Run { s, out, quiet } => {
+            let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
+            let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
+            let summary = sim::run(
+                &loaded,
+                &RunOptions {
+                    out_dir: out_dir.clone(),
+                    quiet,
+                },
+            )?;
+            if !quiet {
+                println!("wrote {}", out_dir.display());
+            }
+            Ok(if summary.status == "ok" { 0 } else { 1 })
+        }
+        Cmd::Check { s } => {
+            let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
+            let b =
+                sim::build(&loaded).with_context(|| format!("building {}", s.scene.display()))?;
+            let sc = &loaded.scene;
+            println!(
+                "{}: ok · scheme {:?} · dx {} m · h {} m · {} fluid, {} wall, {} body particles · end time {} s",
+                s.scene.display(),
+                sc.scheme,
+                sc.dx,
+                sc.dx * sc.h_factor,
+                b.counts.fluid,
+                b.counts.wall,
+                b.counts.body,
+                sc.end_time
+            );
+            Ok(0)
+        }
+        Cmd::Compare {
+            run_dir,
+            data,
+            column,
+            data_time_column,
+            sim_file,
+            sim_column,
+            time_scale,
+            value_scale,
+            time_shift,
+            fit_lag,
+        } => {
+            if column.len() != data.len() || sim_column.len() != data.len() {
+                bail!(
+                    "give one --column and one --sim-column per --data ({} --data, {} --column, {} --sim-column)",
+                    data.len(),
+                    column.len(),
+                    sim_column.len()
+                );
+            }
+            let reqs: Vec<CompareRequest> = data
+                .iter()
+                .zip(&column)
+                .zip(&sim_column)
+                .map(|((d, c), sc)| CompareRequest {
+                    data: d.clone(),
+                    column: c.clone(),
+                    data_time_column: data_time_column.clone(),
+                    sim_file: sim_file.clone(),
+                    sim_column: sc.clone(),
+                    sim_time_column: None,
+                })
+                .collect();
+            let opts = CompareOptions {
+                time_scale,
+                value_scale,
+                time_shift,
+                fit_lag,
+            };
+            let entries = run_compare(&run_dir, &reqs, &opts)?;
+            print!("{}", format_table(&entries));
+            println!("wrote {}", run_dir.join("compare.json").display());
+            Ok(0)
+        }
+        Cmd::Plot { run_dir } => {
+            let files = slidewave::plot::plot_run(&run_dir)?;
+            for f in &files {
+                println!("{}", f.display());
+            }
+            Ok(0)
+        }
+    }
+}

@@ -1,0 +1,180 @@
+//! The PPE source, the pressure correction and the fluid forces on bodies.
+
+use super::{BodyLoad, Solver};
+use crate::particles::{Owner, Particles, SurfaceFlag};
+use rayon::prelude::*;
+
+impl Solver {
+    /// b_i of the modified scheme, for Σ_j a_ij (P_i − P_j) = b_i:
+    /// b_i = −∇·u*_i/dt − α(ρ0 − ρ_sum,i)/(ρ0 dt²) + Σ_w a_iw ρ (g − a_w)·(r_w − r_i),
+    /// with ∇·u*_i = Σ_j V_j (u*_j − u*_i)·∇W_ij (walls move with their body velocity), the
+    /// optional density-invariance term of Hu & Adams (2007) / Khayyer et al., and the walls'
+    /// Neumann term (see `pressure`).
+    pub(crate) fn ppe_source_modified(&mut self, parts: &Particles, dt: f64) {
+        let nf = parts.nf;
+        let v = parts.volume();
+        let m = parts.mass;
+        let rho0 = parts.rho0;
+        let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
+        let alpha = self.cfg.modified.density_invariance;
+        let nl = &self.nl;
+        let us = &self.ws.u_star;
+        let (vel, wacc) = (&parts.vel, &parts.wall_acc);
+        let mut rhs = std::mem::take(&mut self.ws.rhs);
+        let this = &*self;
+        rhs.par_iter_mut().enumerate().for_each(|(i, b)| {
+            let ui = us[i];
+            let (mut div, mut rho_sum, mut wall) = (0.0, 0.0, 0.0);
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                let g = p.grad();
+                rho_sum += m * p.w;
+                let uj = if j < nf { us[j] } else { vel[j] };
+                div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
+                if j >= nf {
+                    let acc = this.wall_offset_acc(wacc[j - nf]);
+                    let aiw = -2.0 * v / rho0 * (p.r2() * p.fg) / (p.r2() + eta2);
+                    // r_w − r_i = −r_iw.
+                    wall -= aiw * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
+                }
+            }
+            *b = -div / dt + wall;
+            if alpha != 0.0 {
+                *b -= alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
+            }
+        });
+        self.ws.rhs = rhs;
+    }
+
+    /// Renormalised pressure gradient in difference form,
+    /// ∇P_i = L_i Σ_j V_j (P_j − P_i) ∇W_ij, walls at P_w = P_i + ρ(g − a_w)·(r_w − r_i),
+    /// and the correction uⁿ⁺¹ = u* + dt (g − ∇P_i/ρ). Isolated particles are ballistic.
+    /// Returns the largest |uⁿ⁺¹ − uⁿ|/dt, for the next step's force limit.
+    pub(crate) fn correct_modified(&mut self, parts: &mut Particles, dt: f64) -> f64 {
+        let nf = parts.nf;
+        let v = parts.volume();
+        let rho0 = parts.rho0;
+        let g = self.cfg.gravity;
+        let gravity_after = self.cfg.modified.gravity_outside_ppe;
+        let gadd = if gravity_after { g } else { [0.0, 0.0] };
+        let this = &*self;
+        let (nl, us, lmat, vel0) = (&this.nl, &this.ws.u_star, &this.ws.lmat, &this.ws.vel0);
+        let (p, flag, wacc) = (&parts.p, &parts.flag, &parts.wall_acc);
+        parts.vel[..nf]
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, u)| {
+                if flag[i] == SurfaceFlag::Isolated {
+                    *u = [us[i][0] + dt * gadd[0], us[i][1] + dt * gadd[1]];
+                } else {
+                    let mut s = [0.0, 0.0];
+                    for q in nl.of(i) {
+                        let j = q.j as usize;
+                        let dp = if j < nf {
+                            p[j] - p[i]
+                        } else {
+                            let a = this.wall_offset_acc(wacc[j - nf]);
+                            -rho0 * (a[0] * q.rx + a[1] * q.ry)
+                        };
+                        let gw = q.grad();
+                        s[0] += v * dp * gw[0];
+                        s[1] += v * dp * gw[1];
+                    }
+                    let l = lmat[i];
+                    let gp = [l[0] * s[0] + l[1] * s[1], l[2] * s[0] + l[3] * s[1]];
+                    *u = [
+                        us[i][0] + dt * (gadd[0] - gp[0] / rho0),
+                        us[i][1] + dt * (gadd[1] - gp[1] / rho0),
+                    ];
+                }
+                let du = [u[0] - vel0[i][0], u[1] - vel0[i][1]];
+                (du[0] * du[0] + du[1] * du[1]).sqrt() / dt
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// Pressure and viscous force of the fluid on each body, summed pairwise so that it is
+    /// equal and opposite to what the body's particles exert on the fluid:
+    /// F_k = Σ_{i∈fluid} Σ_{w∈k} V_i V_w (P_i + P_w) ∇_i W_iw (pressure) and
+    /// −Σ m_i (viscous acceleration of i due to w) (viscous), with the torque about the centre.
+    pub(crate) fn body_loads(&mut self, parts: &Particles, centres: &[[f64; 2]]) {
+        let nb = centres.len();
+        self.ws.loads.clear();
+        self.ws.loads.resize(nb, BodyLoad::default());
+        if nb == 0 {
+            return;
+        }
+        let nf = parts.nf;
+        let v = parts.volume();
+        let rho0 = parts.rho0;
+        let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
+        let dx = self.cfg.dx;
+        let no_slip = self.cfg.modified.no_slip;
+        let this = &*self;
+        let nl = &this.nl;
+        let mu = &this.ws.mu;
+        let (pos, vel, p) = (&parts.pos, &parts.vel, &parts.p);
+        let (owner, normal, depth, wacc) = (
+            &parts.wall_owner,
+            &parts.wall_normal,
+            &parts.wall_depth,
+            &parts.wall_acc,
+        );
+        // Fixed-size chunks summed in order keep the result independent of scheduling.
+        const CHUNK: usize = 1024;
+        let loads = (0..nf.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut acc = vec![BodyLoad::default(); nb];
+                for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
+                    for q in nl.of(i) {
+                        let j = q.j as usize;
+                        if j < nf {
+                            continue;
+                        }
+                        let w = j - nf;
+                        let Owner::Body(k) = owner[w] else { continue };
+                        let k = k as usize;
+                        let a = this.wall_offset_acc(wacc[w]);
+                        let pw = p[i] - rho0 * (a[0] * q.rx + a[1] * q.ry);
+                        let gw = q.grad();
+                        let fp = [v * v * (p[i] + pw) * gw[0], v * v * (p[i] + pw) * gw[1]];
+                        let beta = if no_slip {
+                            let n = normal[w];
+                            let di = (q.rx * n[0] + q.ry * n[1] - depth[w]).max(0.05 * dx);
+                            (1.0 + depth[w] / di).min(1.5)
+                        } else {
+                            1.0
+                        };
+                        let f = q.r2() * q.fg / (q.r2() + eta2);
+                        let c = v * 2.0 * mu[i] / rho0 * f * beta;
+                        // Acceleration of i is c (u_i − v_w); the body feels −m_i times it.
+                        let m = v * rho0;
+                        let fv = [
+                            -m * c * (vel[i][0] - vel[j][0]),
+                            -m * c * (vel[i][1] - vel[j][1]),
+                        ];
+                        let r = [pos[j][0] - centres[k][0], pos[j][1] - centres[k][1]];
+                        let l = &mut acc[k];
+                        l.pressure[0] += fp[0];
+                        l.pressure[1] += fp[1];
+                        l.viscous[0] += fv[0];
+                        l.viscous[1] += fv[1];
+                        l.torque += r[0] * (fp[1] + fv[1]) - r[1] * (fp[0] + fv[0]);
+                    }
+                }
+                acc
+            })
+            .collect::<Vec<_>>();
+        let out = &mut self.ws.loads;
+        for part in loads {
+            for (o, l) in out.iter_mut().zip(part) {
+                o.pressure[0] += l.pressure[0];
+                o.pressure[1] += l.pressure[1];
+                o.viscous[0] += l.viscous[0];
+                o.viscous[1] += l.viscous[1];
+                o.torque += l.torque;
+            }
+        }
+    }
+}

@@ -1,0 +1,204 @@
+//! The incompressible SPH solver: a projection method in two schemes.
+//!
+//! `Modified` (DESIGN.md §2.2): predict with viscosity only, detect the free surface by ∇·r,
+//! solve a pressure Poisson equation (PPE) whose walls carry the hydrostatic offset, correct
+//! with a renormalised pressure gradient and gravity, advect and shift.
+//! `Paper` (the source paper's three steps): body force, viscosity, continuity density,
+//! density free-surface test, Jacobi relaxation of the PPE, symmetric pressure gradient, XSPH.
+//!
+//! The solver knows nothing of Rapier: moving solids reach it through [`Coupling`], which
+//! places boundary particles before a step and receives the fluid forces after the pressure
+//! correction.
+
+mod advect;
+mod correct;
+mod paper;
+mod predict;
+mod pressure;
+mod step;
+mod surface;
+
+pub use step::StepReport;
+
+use crate::kernel::Kernel;
+use crate::linsolve::{CsrMatrix, PressureSolver, SolveParams};
+use crate::neighbours::{NeighbourList, Periodic};
+use crate::particles::Particles;
+use crate::scene::{ModifiedOptions, PaperOptions, Rheology, Scheme, TimeOptions};
+use std::time::Instant;
+
+/// Fluid force on one body for one step, per unit width.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BodyLoad {
+    /// N/m.
+    pub pressure: [f64; 2],
+    pub viscous: [f64; 2],
+    /// N·m/m about the body's centre of mass.
+    pub torque: f64,
+}
+
+/// The seam between the fluid and the rigid bodies.
+pub trait Coupling {
+    /// Number of moving bodies; body particles carry `Owner::Body(k)` with k below this.
+    fn bodies(&self) -> usize;
+    /// Writes position, velocity and acceleration of every body particle at the bodies'
+    /// current pose (v = V + Ω × r, a = A + Ω̇ × r − Ω² r).
+    fn update_boundaries(&self, parts: &mut Particles);
+    /// Centre of mass of body k (torques are taken about it).
+    fn centre(&self, k: usize) -> [f64; 2];
+    /// Largest speed of any point of any body (m/s), for the time-step limit.
+    fn max_speed(&self) -> f64;
+    /// Hands the fluid loads over and advances the bodies from t to t + dt.
+    fn transmit_forces(&mut self, t: f64, dt: f64, loads: &[BodyLoad]) -> Result<(), String>;
+}
+
+/// A coupling with no moving bodies.
+pub struct NoBodies;
+
+impl Coupling for NoBodies {
+    fn bodies(&self) -> usize {
+        0
+    }
+    fn update_boundaries(&self, _: &mut Particles) {}
+    fn centre(&self, _: usize) -> [f64; 2] {
+        [0.0, 0.0]
+    }
+    fn max_speed(&self) -> f64 {
+        0.0
+    }
+    fn transmit_forces(&mut self, _: f64, _: f64, _: &[BodyLoad]) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Why a step could not be completed; the run stops with this as its diagnosis.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    #[error("blow-up at t = {t:.6} s: {what}")]
+    BlowUp { t: f64, what: String },
+    #[error("time step {dt:e} s fell below dt_min at t = {t:.6} s ({limit})")]
+    TimeStepCollapse {
+        t: f64,
+        dt: f64,
+        limit: &'static str,
+    },
+    #[error("pressure solve failed at t = {t:.6} s: {what}")]
+    Pressure { t: f64, what: String },
+    #[error("rigid-body step failed at t = {t:.6} s: {what}")]
+    Bodies { t: f64, what: String },
+}
+
+/// Everything the solver needs from the scene, resolved once.
+#[derive(Clone, Debug)]
+pub struct SolverConfig {
+    pub scheme: Scheme,
+    pub dx: f64,
+    pub kernel: Kernel,
+    pub gravity: [f64; 2],
+    pub rho0: f64,
+    pub mu: f64,
+    pub rheology: Rheology,
+    pub modified: ModifiedOptions,
+    pub paper: PaperOptions,
+    pub time: TimeOptions,
+    pub solve: SolveParams,
+    pub periodic_x: Option<Periodic>,
+    pub periodic_y: Option<Periodic>,
+}
+
+/// Wall-clock seconds spent in each stage, summed over the run.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct StageTimes {
+    pub boundaries: f64,
+    pub neighbours: f64,
+    pub predict: f64,
+    pub surface: f64,
+    pub pressure_assemble: f64,
+    pub pressure_solve: f64,
+    pub correct: f64,
+    pub bodies: f64,
+    pub advect: f64,
+}
+
+/// Scratch arrays of the step, sized once and reused (no allocation in the time loop).
+#[derive(Default)]
+pub(crate) struct Workspace {
+    pub pos0: Vec<[f64; 2]>,
+    pub vel0: Vec<[f64; 2]>,
+    pub u_star: Vec<[f64; 2]>,
+    pub div_r: Vec<f64>,
+    /// Renormalisation matrix L_i = M_i^{-T}, row-major.
+    pub lmat: Vec<[f64; 4]>,
+    /// Σ_j V_j ∇W_ij (concentration gradient), for shifting and surface normals.
+    pub grad_c: Vec<[f64; 2]>,
+    pub normal: Vec<[f64; 2]>,
+    pub near_surface: Vec<bool>,
+    pub mu: Vec<f64>,
+    pub rhs: Vec<f64>,
+    /// Right-hand side gathered onto the unknowns.
+    pub rhs_u: Vec<f64>,
+    pub x: Vec<f64>,
+    /// Unknown index of each fluid particle, u32::MAX for Dirichlet ones.
+    pub unknown: Vec<u32>,
+    pub unknown_of: Vec<u32>,
+    pub row_len: Vec<usize>,
+    pub acc: Vec<[f64; 2]>,
+    pub rho_star: Vec<f64>,
+    pub scratch2: Vec<[f64; 2]>,
+    pub loads: Vec<BodyLoad>,
+}
+
+/// The ISPH solver: configuration, neighbour list, the PPE matrix and solver, scratch.
+pub struct Solver {
+    pub cfg: SolverConfig,
+    pub nl: NeighbourList,
+    pub matrix: CsrMatrix,
+    pub psolver: PressureSolver,
+    pub(crate) ws: Workspace,
+    pub times: StageTimes,
+    /// Largest fluid acceleration of the last step (m/s²), for the force time-step limit.
+    pub last_acc_max: f64,
+    pub steps: usize,
+}
+
+impl Solver {
+    pub fn new(cfg: SolverConfig) -> Self {
+        Solver {
+            cfg,
+            nl: NeighbourList::new(),
+            matrix: CsrMatrix::new(),
+            psolver: PressureSolver::new(),
+            ws: Workspace::default(),
+            times: StageTimes::default(),
+            last_acc_max: 0.0,
+            steps: 0,
+        }
+    }
+
+    pub(crate) fn resize(&mut self, parts: &Particles) {
+        let nf = parts.nf;
+        let ws = &mut self.ws;
+        ws.pos0.resize(nf, [0.0; 2]);
+        ws.vel0.resize(nf, [0.0; 2]);
+        ws.u_star.resize(nf, [0.0; 2]);
+        ws.div_r.resize(nf, 0.0);
+        ws.lmat.resize(nf, [1.0, 0.0, 0.0, 1.0]);
+        ws.grad_c.resize(nf, [0.0; 2]);
+        ws.normal.resize(nf, [0.0; 2]);
+        ws.near_surface.resize(nf, false);
+        ws.mu.resize(nf, self.cfg.mu);
+        ws.unknown.resize(nf, u32::MAX);
+        ws.acc.resize(nf, [0.0; 2]);
+        ws.rho_star.resize(nf, self.cfg.rho0);
+        ws.rhs.resize(nf, 0.0);
+    }
+}
+
+/// Times a closure into one of the stage counters.
+#[inline]
+pub(crate) fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
+    let t0 = Instant::now();
+    let r = f();
+    *slot += t0.elapsed().as_secs_f64();
+    r
+}

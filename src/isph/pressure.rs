@@ -1,0 +1,187 @@
+//! Assembly and solution of the pressure Poisson equation (PPE).
+//!
+//! Laplacian of Shao & Lo (2003): ∇·(∇P/ρ)_i = Σ_j m_j 8/(ρ_i+ρ_j)² P_ij (r_ij·∇W_ij)/(r_ij²+η²),
+//! η = 0.1h. Written as Σ_j a_ij (P_i − P_j) = b_i with a_ij > 0, the fluid block is a
+//! symmetric M-matrix (equal particle masses), so CG applies. Free-surface particles are
+//! Dirichlet (P = 0) and eliminated. Walls enter only the right-hand side: a boundary particle
+//! seen from fluid particle i carries P_w = P_i + ρ(g − a_w)·(r_w − r_i), the discrete
+//! Neumann condition ∂P/∂n = ρ(g − a_w)·n, so a_iw (P_i − P_w) is a known term.
+
+use super::Solver;
+use crate::linsolve::{jacobi_relax, SolveInfo};
+use crate::neighbours::par_fill;
+use crate::particles::{Particles, SurfaceFlag};
+use crate::scene::Scheme;
+use rayon::prelude::*;
+
+impl Solver {
+    /// Acceleration the walls' hydrostatic offset carries: g − a_w where gravity is handled
+    /// outside the PPE, −a_w where it is in u*; zero when the option is off.
+    pub(crate) fn wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
+        let m = &self.cfg.modified;
+        if self.cfg.scheme == Scheme::Paper || !m.wall_hydrostatic {
+            return [0.0, 0.0];
+        }
+        let g = if m.gravity_outside_ppe {
+            self.cfg.gravity
+        } else {
+            [0.0, 0.0]
+        };
+        [g[0] - a_w[0], g[1] - a_w[1]]
+    }
+
+    /// Assembles the PPE in CSR. `rho` is the density used in the Laplacian weights (ρ0, or
+    /// ρ* in the paper's scheme); the right-hand side b must already be in `ws.rhs` per fluid
+    /// particle and is gathered onto the unknowns here. Returns the number of unknowns.
+    pub(crate) fn assemble_ppe(&mut self, parts: &Particles) -> usize {
+        let nf = parts.nf;
+        let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
+        let m = parts.mass;
+        let ws = &mut self.ws;
+        // Unknowns: fluid particles not on the surface. A domain with no Dirichlet row at all
+        // (a closed or periodic box) has P defined up to a constant: pin the first particle.
+        let mut k = 0u32;
+        ws.unknown_of.clear();
+        for i in 0..nf {
+            ws.unknown[i] = if parts.flag[i] == SurfaceFlag::Interior {
+                ws.unknown_of.push(i as u32);
+                k += 1;
+                k - 1
+            } else {
+                u32::MAX
+            };
+        }
+        let pinned = k as usize == nf && nf > 0;
+        if pinned {
+            ws.unknown[0] = u32::MAX;
+            ws.unknown_of.remove(0);
+            for u in ws.unknown[1..].iter_mut() {
+                *u -= 1;
+            }
+        }
+        let n = ws.unknown_of.len();
+        let (unknown, unknown_of) = (&ws.unknown, &ws.unknown_of);
+        let nl = &self.nl;
+        let rho = &ws.rho_star;
+        // Row lengths: the diagonal plus one entry per unknown fluid neighbour.
+        ws.row_len.resize(n, 0);
+        ws.row_len.par_iter_mut().enumerate().for_each(|(r, len)| {
+            let i = unknown_of[r] as usize;
+            *len = 1 + nl
+                .of(i)
+                .iter()
+                .filter(|p| {
+                    (p.j as usize) < nf && p.j as usize != i && unknown[p.j as usize] != u32::MAX
+                })
+                .count();
+        });
+        let a = &mut self.matrix;
+        a.nrows = n;
+        a.row_ptr.resize(n + 1, 0);
+        a.row_ptr[0] = 0;
+        for r in 0..n {
+            a.row_ptr[r + 1] = a.row_ptr[r] + ws.row_len[r];
+        }
+        let nnz = a.row_ptr[n];
+        a.col_idx.resize(nnz, 0);
+        a.values.resize(nnz, 0.0);
+        // Fill (col, value) pairs per row through one buffer of tuples, then split.
+        ws.scratch2.resize(nnz, [0.0; 2]);
+        par_fill(&mut ws.scratch2, &a.row_ptr, |r, out| {
+            let i = unknown_of[r] as usize;
+            let mut diag = 0.0;
+            let mut k = 1;
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                if j == i {
+                    continue;
+                }
+                let rj = if j < nf { rho[j] } else { rho[i] };
+                let s = rho[i] + rj;
+                let aij = -8.0 * m / (s * s) * (p.r2() * p.fg) / (p.r2() + eta2);
+                // Walls are Neumann: they add to neither diagonal nor off-diagonal.
+                if j >= nf {
+                    continue;
+                }
+                diag += aij;
+                if unknown[j] != u32::MAX {
+                    out[k] = [unknown[j] as f64, -aij];
+                    k += 1;
+                }
+            }
+            out[0] = [r as f64, diag];
+            // Sorted columns: insertion sort, rows are short.
+            for a in 1..out.len() {
+                let mut b = a;
+                while b > 0 && out[b - 1][0] > out[b][0] {
+                    out.swap(b - 1, b);
+                    b -= 1;
+                }
+            }
+        });
+        a.col_idx
+            .par_iter_mut()
+            .zip(a.values.par_iter_mut())
+            .zip(ws.scratch2.par_iter())
+            .for_each(|((c, v), t)| {
+                *c = t[0] as u32;
+                *v = t[1];
+            });
+        // Right-hand side on the unknowns; the warm start is the previous pressure.
+        ws.x.resize(n, 0.0);
+        let rhs_full = &ws.rhs;
+        ws.scratch2.resize(n, [0.0; 2]);
+        let p_old = &parts.p;
+        ws.scratch2.par_iter_mut().enumerate().for_each(|(r, t)| {
+            let i = unknown_of[r] as usize;
+            *t = [rhs_full[i], p_old[i]];
+        });
+        if pinned {
+            // The pinned row's equation holds automatically once Σb = 0 (A·1 = 0).
+            let mean = ws.scratch2.iter().map(|t| t[0]).sum::<f64>() / n.max(1) as f64;
+            ws.scratch2.iter_mut().for_each(|t| t[0] -= mean);
+        }
+        ws.x.iter_mut()
+            .zip(ws.scratch2.iter())
+            .for_each(|(x, t)| *x = t[1]);
+        n
+    }
+
+    /// Solves the assembled PPE (or relaxes it, in the paper's scheme) and scatters the
+    /// pressure back onto the fluid particles (0 on Dirichlet ones).
+    pub(crate) fn solve_ppe(&mut self, parts: &mut Particles) -> Result<SolveInfo, String> {
+        let n = self.ws.unknown_of.len();
+        let ws = &mut self.ws;
+        ws.rhs_u.clear();
+        ws.rhs_u.extend(ws.scratch2[..n].iter().map(|t| t[0]));
+        let info = if n == 0 {
+            SolveInfo {
+                converged: true,
+                ..Default::default()
+            }
+        } else if self.cfg.scheme == Scheme::Paper {
+            let p = &self.cfg.paper;
+            jacobi_relax(
+                &self.matrix,
+                &ws.rhs_u,
+                &mut ws.x,
+                p.jacobi_omega,
+                p.jacobi_sweeps,
+                self.cfg.solve.tol,
+            )
+        } else {
+            self.psolver
+                .solve(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve)
+                .map_err(|e| e.to_string())?
+        };
+        let (unknown, x) = (&ws.unknown, &ws.x);
+        parts.p.par_iter_mut().enumerate().for_each(|(i, p)| {
+            *p = if unknown[i] == u32::MAX {
+                0.0
+            } else {
+                x[unknown[i] as usize]
+            };
+        });
+        Ok(info)
+    }
+}

@@ -1,0 +1,240 @@
+//! One time step as a list of named stages. The order matters where noted.
+
+use super::{timed, Coupling, Solver, StepError};
+use crate::linsolve::SolveInfo;
+use crate::particles::{Particles, SurfaceFlag};
+use crate::rheology::max_viscosity;
+use crate::scene::Scheme;
+use rayon::prelude::*;
+
+/// What one step did, for progress, `summary.json` and diagnostics.
+#[derive(Clone, Debug, Default)]
+pub struct StepReport {
+    pub dt: f64,
+    /// Which limit set dt.
+    pub dt_limit: &'static str,
+    pub ppe: SolveInfo,
+    pub unknowns: usize,
+    pub surface: usize,
+    pub isolated: usize,
+    /// Fluid particles put back out of a solid this step.
+    pub reprojected: usize,
+    pub max_speed: f64,
+    /// Warnings of the paper's scheme (singular PPE, unconverged relaxation).
+    pub diagnostic: Option<String>,
+}
+
+impl Solver {
+    /// dt = min(CFL·h/V_max, f·sqrt(h/|a|_max), v·h²/ν_max, dt_max, fraction·dx/V_body)
+    /// (DESIGN.md §2.2 item 8); the paper's scheme uses 0.1·dx/V_max and 0.1·dx²/ν.
+    pub fn choose_dt(&self, parts: &Particles, body_speed: f64) -> (f64, &'static str) {
+        let nf = parts.nf;
+        let vmax = parts.vel[..nf]
+            .par_iter()
+            .map(|u| u[0] * u[0] + u[1] * u[1])
+            .reduce(|| 0.0, f64::max)
+            .sqrt();
+        let c = &self.cfg;
+        let h = c.kernel.h;
+        let nu = max_viscosity(&c.rheology, c.mu) / c.rho0;
+        let mut best = (c.time.dt_max, "dt_max");
+        let mut take = |dt: f64, why: &'static str| {
+            if dt.is_finite() && dt > 0.0 && dt < best.0 {
+                best = (dt, why);
+            }
+        };
+        match c.scheme {
+            Scheme::Modified => {
+                take(c.time.cfl * h / vmax.max(body_speed), "cfl");
+                take(c.time.force * (h / self.last_acc_max).sqrt(), "force");
+                take(c.time.viscous * h * h / nu, "viscous");
+            }
+            Scheme::Paper => {
+                if c.paper.dt > 0.0 {
+                    return (c.paper.dt, "paper.dt");
+                }
+                take(0.1 * c.dx / vmax.max(body_speed), "cfl");
+                take(0.1 * c.dx * c.dx / nu, "viscous");
+            }
+        }
+        take(c.time.body_dx_fraction * c.dx / body_speed, "body");
+        best
+    }
+
+    /// Advances fluid and bodies from t to t + dt.
+    pub fn step(
+        &mut self,
+        parts: &mut Particles,
+        bodies: &mut dyn Coupling,
+        t: f64,
+    ) -> Result<StepReport, StepError> {
+        self.resize(parts);
+        let (dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
+        if dt < self.cfg.time.dt_min {
+            return Err(StepError::TimeStepCollapse {
+                t,
+                dt,
+                limit: dt_limit,
+            });
+        }
+        let mut rep = StepReport {
+            dt,
+            dt_limit,
+            ..Default::default()
+        };
+        let mut times = std::mem::take(&mut self.times);
+
+        // Boundary particles must sit at the bodies' pose before the neighbour search.
+        timed(&mut times.boundaries, || bodies.update_boundaries(parts));
+        timed(&mut times.neighbours, || {
+            self.build_neighbours(parts);
+            rep.reprojected = self.keep_out_of_solids(parts);
+            let nf = parts.nf;
+            self.ws.pos0.copy_from_slice(&parts.pos[..nf]);
+            self.ws.vel0.copy_from_slice(&parts.vel[..nf]);
+        });
+        match self.cfg.scheme {
+            Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times)?,
+            Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times)?,
+        }
+        // Forces use this step's pressure and the bodies' pre-step velocities; the bodies
+        // then move over the same dt the fluid does.
+        let centres: Vec<[f64; 2]> = (0..bodies.bodies()).map(|k| bodies.centre(k)).collect();
+        timed(&mut times.bodies, || {
+            self.body_loads(parts, &centres);
+            bodies.transmit_forces(t, dt, &self.ws.loads)
+        })
+        .map_err(|what| StepError::Bodies { t, what })?;
+        let shifting = self.cfg.scheme == Scheme::Modified;
+        timed(&mut times.advect, || self.advect(parts, dt, shifting));
+        self.times = times;
+        self.steps += 1;
+        rep.surface = parts.count_flag(SurfaceFlag::Surface);
+        rep.isolated = parts.count_flag(SurfaceFlag::Isolated);
+        self.check_finite(parts, t + dt, &mut rep)?;
+        Ok(rep)
+    }
+
+    fn build_neighbours(&mut self, parts: &Particles) {
+        let (k, px, py) = (self.cfg.kernel, self.cfg.periodic_x, self.cfg.periodic_y);
+        self.nl.build(&parts.pos, parts.nf, &k, px, py);
+    }
+
+    fn stages_modified(
+        &mut self,
+        parts: &mut Particles,
+        dt: f64,
+        rep: &mut StepReport,
+        times: &mut super::StageTimes,
+    ) -> Result<(), StepError> {
+        let g = if self.cfg.modified.gravity_outside_ppe {
+            [0.0, 0.0]
+        } else {
+            self.cfg.gravity
+        };
+        timed(&mut times.predict, || {
+            self.update_viscosity(parts);
+            self.predict(parts, dt, g);
+        });
+        timed(&mut times.surface, || self.detect_surface(parts, None));
+        rep.unknowns = timed(&mut times.pressure_assemble, || {
+            self.ppe_source_modified(parts, dt);
+            self.assemble_ppe(parts)
+        });
+        rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
+            .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+        self.last_acc_max = timed(&mut times.correct, || self.correct_modified(parts, dt));
+        Ok(())
+    }
+
+    fn stages_paper(
+        &mut self,
+        parts: &mut Particles,
+        dt: f64,
+        rep: &mut StepReport,
+        times: &mut super::StageTimes,
+    ) -> Result<(), StepError> {
+        let nf = parts.nf;
+        // Steps 1–2: u** = uⁿ + dt (g + viscous), x** = xⁿ + dt u**.
+        let g = self.cfg.gravity;
+        timed(&mut times.predict, || {
+            self.update_viscosity(parts);
+            self.predict(parts, dt, g);
+            let (x0, us) = (&self.ws.pos0, &self.ws.u_star);
+            parts.pos[..nf]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(i, x)| {
+                    *x = [x0[i][0] + dt * us[i][0], x0[i][1] + dt * us[i][1]];
+                });
+        });
+        // Step 3 happens at x**: a second neighbour search.
+        timed(&mut times.neighbours, || self.build_neighbours(parts));
+        timed(&mut times.surface, || {
+            self.paper_density_and_source(parts, dt);
+            let beta_rho0 = self.cfg.paper.beta * parts.rho0;
+            let rho = std::mem::take(&mut self.ws.rho_star);
+            self.detect_surface(parts, Some((&rho, beta_rho0)));
+            self.ws.rho_star = rho;
+        });
+        rep.unknowns = timed(&mut times.pressure_assemble, || self.assemble_ppe(parts));
+        if rep.unknowns == nf {
+            rep.diagnostic = Some("no free-surface particle (ρ* ≥ βρ0 everywhere): the PPE has no Dirichlet row and is singular".into());
+        }
+        rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
+            .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+        if !rep.ppe.converged && rep.diagnostic.is_none() {
+            rep.diagnostic = Some(format!(
+                "Jacobi relaxation stopped at ‖r‖/‖b‖ = {:.2e} after {} sweeps",
+                rep.ppe.relative_residual, rep.ppe.iterations
+            ));
+        }
+        self.last_acc_max = timed(&mut times.correct, || self.correct_paper(parts, dt));
+        // Back to xⁿ: the final position is xⁿ + dt/2 (uⁿ + uⁿ⁺¹).
+        parts.pos[..nf].copy_from_slice(&self.ws.pos0);
+        Ok(())
+    }
+
+    /// Stops the run at the first non-finite or runaway value, naming the particle.
+    fn check_finite(
+        &self,
+        parts: &Particles,
+        t: f64,
+        rep: &mut StepReport,
+    ) -> Result<(), StepError> {
+        let nf = parts.nf;
+        let limit = self.cfg.time.max_speed;
+        let (imax, vmax2) = parts.vel[..nf]
+            .par_iter()
+            .enumerate()
+            .map(|(i, u)| {
+                let s = u[0] * u[0] + u[1] * u[1];
+                (i, if s.is_finite() { s } else { f64::INFINITY })
+            })
+            .reduce(
+                || (0, 0.0),
+                |a, b| {
+                    if b.1 > a.1 || (b.1 == a.1 && b.0 < a.0) {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            );
+        rep.max_speed = vmax2.sqrt();
+        let bad_pos = parts.pos[..nf]
+            .par_iter()
+            .position_first(|x| !(x[0].is_finite() && x[1].is_finite()));
+        if rep.max_speed > limit || bad_pos.is_some() {
+            let i = bad_pos.unwrap_or(imax);
+            return Err(StepError::BlowUp {
+                t,
+                what: format!(
+                    "particle {i} at ({:.4}, {:.4}) m has speed {:.3e} m/s (limit {limit} m/s); dt = {:.3e} s, PPE ‖r‖/‖b‖ = {:.2e} after {} iterations, {} surface particles",
+                    parts.pos[i][0], parts.pos[i][1], rep.max_speed, rep.dt, rep.ppe.relative_residual, rep.ppe.iterations, rep.surface
+                ),
+            });
+        }
+        Ok(())
+    }
+}

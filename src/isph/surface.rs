@@ -1,0 +1,139 @@
+//! Free-surface detection and the kernel-gradient renormalisation matrices.
+
+use super::Solver;
+use crate::particles::{Particles, SurfaceFlag};
+use crate::scene::SurfaceDetection;
+use rayon::prelude::*;
+
+/// Fewer neighbours than this (self included) and a particle is a ballistic droplet.
+const ISOLATED_BELOW: usize = 5;
+
+impl Solver {
+    /// Flags the free surface and computes, per fluid particle,
+    /// - ∇·r_i = −Σ_j V_j r_ij·∇W_ij (≈ 2 inside the fluid in 2D, smaller near the surface;
+    ///   Lee et al. 2008 use ∇·r < 1.5 as the surface test),
+    /// - the renormalisation L_i = M_i^{−T}, M_i = Σ_j V_j (r_j − r_i) ⊗ ∇W_ij, so that
+    ///   L_i Σ_j V_j (f_j − f_i)∇W_ij is exact for linear f (Bonet & Lok 1999); identity
+    ///   where det M_i < 0.1,
+    /// - ∇C_i = Σ_j V_j ∇W_ij, whose direction gives the surface normal n = −∇C/|∇C|.
+    ///
+    /// `density` (ρ*) is used instead of ∇·r by the paper's test ρ* < β ρ0.
+    pub(crate) fn detect_surface(&mut self, parts: &mut Particles, density: Option<(&[f64], f64)>) {
+        let v = parts.volume();
+        let nl = &self.nl;
+        let threshold = self.cfg.modified.div_r_threshold;
+        let use_divr = density.is_none() && self.cfg.modified.surface == SurfaceDetection::DivR;
+        let correct = self.cfg.modified.kernel_correction;
+        let ws = &mut self.ws;
+        parts
+            .flag
+            .par_iter_mut()
+            .zip(ws.div_r.par_iter_mut())
+            .zip(ws.lmat.par_iter_mut())
+            .zip(ws.grad_c.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (((flag, divr), lmat), gc))| {
+                let (mut d, mut m, mut c) = (0.0, [0.0; 4], [0.0; 2]);
+                let list = nl.of(i);
+                for p in list {
+                    let g = p.grad();
+                    // r_j − r_i = −r_ij.
+                    d -= v * (p.rx * g[0] + p.ry * g[1]);
+                    m[0] -= v * p.rx * g[0];
+                    m[1] -= v * p.rx * g[1];
+                    m[2] -= v * p.ry * g[0];
+                    m[3] -= v * p.ry * g[1];
+                    c[0] += v * g[0];
+                    c[1] += v * g[1];
+                }
+                *divr = d;
+                *gc = c;
+                let det = m[0] * m[3] - m[1] * m[2];
+                *lmat = if correct && det > 0.1 {
+                    // M^{-1} = [m3 −m1; −m2 m0]/det; its transpose:
+                    [m[3] / det, -m[2] / det, -m[1] / det, m[0] / det]
+                } else {
+                    [1.0, 0.0, 0.0, 1.0]
+                };
+                *flag = if list.len() < ISOLATED_BELOW {
+                    SurfaceFlag::Isolated
+                } else if match density {
+                    Some((rho, beta_rho0)) => rho[i] < beta_rho0,
+                    None => use_divr && d < threshold,
+                } {
+                    SurfaceFlag::Surface
+                } else {
+                    SurfaceFlag::Interior
+                };
+            });
+        // ∇·r alone misses surface particles whose support is filled by boundary particles
+        // (where the surface meets a wall). For the doubtful band, Marrone et al. (2010)'s
+        // umbrella test: with n = −∇C/|∇C| and T = r_i + h n, the particle is on the surface
+        // if no neighbour lies in the cone-shaped region around T that its support would
+        // fill if it were inside the fluid.
+        if use_divr {
+            let h = self.cfg.kernel.h;
+            let r_band = threshold + 0.35;
+            let gc = &ws.grad_c;
+            let divr = &ws.div_r;
+            parts.flag.par_iter_mut().enumerate().for_each(|(i, flag)| {
+                if *flag != SurfaceFlag::Interior || divr[i] >= r_band {
+                    return;
+                }
+                let l = (gc[i][0] * gc[i][0] + gc[i][1] * gc[i][1]).sqrt();
+                if l == 0.0 {
+                    return;
+                }
+                let n = [-gc[i][0] / l, -gc[i][1] / l];
+                let tgt = [h * n[0], h * n[1]];
+                let occupied = nl.of(i).iter().any(|p| {
+                    let d = [-p.rx, -p.ry]; // r_j − r_i
+                    let r = p.r2().sqrt();
+                    if r == 0.0 {
+                        return false;
+                    }
+                    let dt = [d[0] - tgt[0], d[1] - tgt[1]];
+                    if r >= std::f64::consts::SQRT_2 * h {
+                        dt[0] * dt[0] + dt[1] * dt[1] < h * h
+                    } else {
+                        (n[1] * d[0] - n[0] * d[1]).abs() + (n[0] * dt[0] + n[1] * dt[1]).abs() < h
+                    }
+                });
+                if !occupied {
+                    *flag = SurfaceFlag::Surface;
+                }
+            });
+        }
+        // Surface normals, and which interior particles sit next to the surface: shifting
+        // is made tangential there so it cannot pull particles off the surface.
+        let flags = &parts.flag;
+        let gc = &ws.grad_c;
+        let nf = parts.nf;
+        ws.normal
+            .par_iter_mut()
+            .zip(ws.near_surface.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (n, near))| {
+                let mut acc = [0.0, 0.0];
+                let mut any = false;
+                for p in nl.of(i) {
+                    let j = p.j as usize;
+                    if j < nf && flags[j] == SurfaceFlag::Surface {
+                        any = true;
+                        let l = (gc[j][0] * gc[j][0] + gc[j][1] * gc[j][1])
+                            .sqrt()
+                            .max(1e-30);
+                        acc[0] -= p.w * gc[j][0] / l;
+                        acc[1] -= p.w * gc[j][1] / l;
+                    }
+                }
+                let l = (acc[0] * acc[0] + acc[1] * acc[1]).sqrt();
+                *near = any;
+                *n = if l > 0.0 {
+                    [acc[0] / l, acc[1] / l]
+                } else {
+                    [0.0, 0.0]
+                };
+            });
+    }
+}

@@ -1,0 +1,206 @@
+//! Deterministic parallel vector kernels.
+//!
+//! Floating-point addition is not associative, so a rayon `sum()`/`reduce()`
+//! (whose split tree depends on work stealing) could change the last bits of a
+//! dot product from run to run, and with it the CG iterate. Every reduction
+//! here instead sums fixed chunks in parallel into a stack array and adds the
+//! chunk results sequentially. The chunk size depends only on the vector
+//! length, so results are bit-identical for any thread count — and no heap
+//! allocation happens per call.
+
+use rayon::prelude::*;
+
+const MAX_PARTS: usize = 256;
+const MIN_CHUNK: usize = 2048;
+
+#[inline]
+fn chunk_size(n: usize) -> usize {
+    MIN_CHUNK.max(n.div_ceil(MAX_PARTS))
+}
+
+/// Calls `f(start, chunk)` on fixed chunks of `out` in parallel and returns
+/// the sum of the returned values, added in chunk order.
+pub(crate) fn chunked_sum<F>(n: usize, out: &mut [f64], f: F) -> f64
+where
+    F: Fn(usize, &mut [f64]) -> f64 + Sync,
+{
+    debug_assert_eq!(out.len(), n);
+    let cs = chunk_size(n);
+    let nch = n.div_ceil(cs);
+    let mut parts = [0.0f64; MAX_PARTS];
+    parts[..nch]
+        .par_iter_mut()
+        .zip(out.par_chunks_mut(cs))
+        .enumerate()
+        .for_each(|(c, (p, oc))| *p = f(c * cs, oc));
+    parts[..nch].iter().sum()
+}
+
+/// Read-only variant: `f(start, end)` over fixed index ranges.
+pub(crate) fn chunked_sum_ro<F>(n: usize, f: F) -> f64
+where
+    F: Fn(usize, usize) -> f64 + Sync,
+{
+    let cs = chunk_size(n);
+    let nch = n.div_ceil(cs);
+    let mut parts = [0.0f64; MAX_PARTS];
+    parts[..nch]
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(c, p)| *p = f(c * cs, ((c + 1) * cs).min(n)));
+    parts[..nch].iter().sum()
+}
+
+/// Four independent accumulators: breaks the add dependency chain (≈3× faster
+/// than a naive loop) while staying deterministic.
+#[inline]
+fn dot_seq(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let (ca, ra) = a.split_at(a.len() / 4 * 4);
+    let (cb, rb) = b.split_at(ca.len());
+    for (x, y) in ca.chunks_exact(4).zip(cb.chunks_exact(4)) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        t += x * y;
+    }
+    t
+}
+
+/// Deterministic parallel dot product.
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    chunked_sum_ro(a.len(), |s, e| dot_seq(&a[s..e], &b[s..e]))
+}
+
+/// ‖a‖₂ (deterministic).
+pub fn norm2(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// `y = x`.
+pub(crate) fn copy(x: &[f64], y: &mut [f64]) {
+    y.par_chunks_mut(MIN_CHUNK)
+        .zip(x.par_chunks(MIN_CHUNK))
+        .for_each(|(yc, xc)| yc.copy_from_slice(xc));
+}
+
+/// `y = 0`.
+pub(crate) fn zero(y: &mut [f64]) {
+    y.par_chunks_mut(MIN_CHUNK).for_each(|yc| yc.fill(0.0));
+}
+
+/// `y = a ∘ x` (element-wise; the Jacobi preconditioner) and returns `xᵀy`.
+pub(crate) fn diag_scale_dot(a: &[f64], x: &[f64], y: &mut [f64]) -> f64 {
+    let n = x.len();
+    chunked_sum(n, y, |s, yc| {
+        let mut acc = 0.0;
+        for (k, yi) in yc.iter_mut().enumerate() {
+            let v = a[s + k] * x[s + k];
+            *yi = v;
+            acc += v * x[s + k];
+        }
+        acc
+    })
+}
+
+/// `y += a x`.
+pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    y.par_chunks_mut(MIN_CHUNK)
+        .zip(x.par_chunks(MIN_CHUNK))
+        .for_each(|(yc, xc)| {
+            for (yi, xi) in yc.iter_mut().zip(xc) {
+                *yi += a * xi;
+            }
+        });
+}
+
+/// `x += ω d ∘ r` (a Jacobi correction).
+pub(crate) fn axpy_diag(omega: f64, d: &[f64], r: &[f64], x: &mut [f64]) {
+    x.par_chunks_mut(MIN_CHUNK).enumerate().for_each(|(c, xc)| {
+        let s = c * MIN_CHUNK;
+        for (k, xi) in xc.iter_mut().enumerate() {
+            *xi += omega * d[s + k] * r[s + k];
+        }
+    });
+}
+
+/// `p = z + β p` (CG search-direction update).
+pub(crate) fn xpby(z: &[f64], beta: f64, p: &mut [f64]) {
+    p.par_chunks_mut(MIN_CHUNK)
+        .zip(z.par_chunks(MIN_CHUNK))
+        .for_each(|(pc, zc)| {
+            for (pi, zi) in pc.iter_mut().zip(zc) {
+                *pi = zi + beta * *pi;
+            }
+        });
+}
+
+/// CG update `x += α p`, `r −= α q` fused into one pass; returns ‖r‖₂².
+pub(crate) fn cg_update(alpha: f64, p: &[f64], q: &[f64], x: &mut [f64], r: &mut [f64]) -> f64 {
+    let n = x.len();
+    let cs = chunk_size(n);
+    let nch = n.div_ceil(cs);
+    let mut parts = [0.0f64; MAX_PARTS];
+    parts[..nch]
+        .par_iter_mut()
+        .zip(x.par_chunks_mut(cs).zip(r.par_chunks_mut(cs)))
+        .enumerate()
+        .for_each(|(c, (part, (xc, rc)))| {
+            let s = c * cs;
+            let mut acc = 0.0;
+            for k in 0..xc.len() {
+                xc[k] += alpha * p[s + k];
+                let v = rc[k] - alpha * q[s + k];
+                rc[k] = v;
+                acc += v * v;
+            }
+            *part = acc;
+        });
+    parts[..nch].iter().sum()
+}
+
+/// True when every entry is finite (parallel, short-circuiting).
+pub(crate) fn all_finite(x: &[f64]) -> bool {
+    x.par_chunks(MIN_CHUNK)
+        .all(|c| c.iter().all(|v| v.is_finite()))
+}
+
+/// Grows `v` to length `n` (zero-filled where new) without ever shrinking its
+/// capacity; the steady-state no-allocation guarantee rests on this.
+pub(crate) fn ensure_len(v: &mut Vec<f64>, n: usize) {
+    v.resize(n, 0.0);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dot_is_deterministic_across_thread_counts() {
+        let n = 300_001;
+        let a: Vec<f64> = (0..n)
+            .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.37)
+            .collect();
+        let b: Vec<f64> = (0..n)
+            .map(|i| ((i * 104729) % 997) as f64 * 1e-2 + 1e-9)
+            .collect();
+        let d1 = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| dot(&a, &b));
+        let d3 = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap()
+            .install(|| dot(&a, &b));
+        assert_eq!(d1.to_bits(), d3.to_bits());
+        let exact: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((d1 - exact).abs() <= 1e-10 * exact.abs());
+    }
+}

@@ -1,0 +1,14 @@
+//! The `slidewave` command: parses, calls the library, reports.
+
+mod cli;
+
+fn main() {
+    let code = match cli::main() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            2
+        }
+    };
+    std::process::exit(code);
+}

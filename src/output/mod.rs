@@ -1,0 +1,64 @@
+//! Files a run writes. CSV series are appended and flushed as they are sampled, so a run
+//! that stops early keeps everything it had written.
+
+pub mod summary;
+pub mod vtu;
+
+pub use summary::Summary;
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// An append-only CSV series with a fixed header.
+pub struct Series {
+    w: BufWriter<File>,
+    pub path: PathBuf,
+}
+
+impl Series {
+    pub fn create(path: &Path, header: &[String]) -> std::io::Result<Self> {
+        let mut w = BufWriter::new(File::create(path)?);
+        writeln!(w, "{}", header.join(","))?;
+        Ok(Series {
+            w,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Writes one row; `None` values are written as empty fields (no value, e.g. a dry gauge).
+    pub fn row(&mut self, t: f64, values: &[Option<f64>]) -> std::io::Result<()> {
+        write!(self.w, "{t:.6}")?;
+        for v in values {
+            match v {
+                Some(v) => write!(self.w, ",{v:.6e}")?,
+                None => write!(self.w, ",")?,
+            }
+        }
+        writeln!(self.w)?;
+        self.w.flush()
+    }
+
+    /// Writes a row with a leading text field after t (bodies.csv has the body name there).
+    pub fn row_named(&mut self, t: f64, name: &str, values: &[f64]) -> std::io::Result<()> {
+        write!(self.w, "{t:.6},{name}")?;
+        for v in values {
+            write!(self.w, ",{v:.6e}")?;
+        }
+        writeln!(self.w)?;
+        self.w.flush()
+    }
+}
+
+/// Writes a free-surface profile y(x) as `x,y` rows.
+pub fn write_profile(path: &Path, xs: &[f64], ys: &[Option<f64>]) -> std::io::Result<()> {
+    let mut w = BufWriter::new(File::create(path)?);
+    writeln!(w, "x,y")?;
+    for (x, y) in xs.iter().zip(ys) {
+        match y {
+            Some(y) => writeln!(w, "{x:.6},{y:.6}")?,
+            None => writeln!(w, "{x:.6},")?,
+        }
+    }
+    w.flush()
+}

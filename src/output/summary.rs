@@ -1,0 +1,78 @@
+//! `summary.json`: what ran, how long, how the pressure solves went, and how it ended.
+
+use crate::isph::StageTimes;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Counts {
+    pub fluid: usize,
+    pub wall: usize,
+    pub body: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PpeStats {
+    pub iterations_mean: f64,
+    pub iterations_max: usize,
+    pub residual_mean: f64,
+    pub residual_max: f64,
+    pub unconverged_steps: usize,
+    pub unknowns_mean: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct FinalState {
+    /// m/s.
+    pub max_speed: f64,
+    /// J per unit width.
+    pub kinetic_energy: f64,
+    /// Fluid area (m² per unit width).
+    pub volume: f64,
+    pub surface_particles: usize,
+    /// Fluid particles outside the solids' bounding box of the initial state.
+    pub escaped: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Summary {
+    pub scene: String,
+    pub scene_file: String,
+    pub scene_hash: String,
+    pub overrides: Vec<String>,
+    pub code_version: String,
+    pub scheme: String,
+    pub dx: f64,
+    pub h: f64,
+    pub particles: Counts,
+    pub steps: usize,
+    pub simulated_time_s: f64,
+    pub end_time_s: f64,
+    pub wall_time_s: f64,
+    pub threads: usize,
+    pub dt_min_s: f64,
+    pub dt_max_s: f64,
+    pub dt_limits: BTreeMap<String, usize>,
+    pub ppe: PpeStats,
+    /// Seconds spent in each stage of the step.
+    pub stages: StageTimes,
+    /// "ok" or "failed".
+    pub status: String,
+    pub reason: Option<String>,
+    /// Warnings raised along the way (first occurrence of each kind, with the time).
+    pub diagnostics: Vec<String>,
+    pub reprojected_particles: usize,
+    #[serde(rename = "final")]
+    pub final_state: FinalState,
+    pub outputs: Vec<String>,
+}
+
+impl Summary {
+    pub fn write(&self, path: &std::path::Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(self).expect("summary serialises");
+        // Write then rename, so a reader never sees half a file.
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, text)?;
+        std::fs::rename(tmp, path)
+    }
+}

@@ -1,0 +1,189 @@
+//! What users measure: wave gauges, the dam-break front and column height, pressure probes,
+//! free-surface profiles and run-up. Probes read the particles and never change them.
+
+use crate::kernel::Kernel;
+use crate::particles::{Particles, SurfaceFlag};
+
+/// Kernel-interpolated fluid fraction φ(x) = Σ_f V_f W(x − x_f) over fluid particles: ≈ 1
+/// inside the fluid, ≈ ½ on its surface, 0 outside the support of every particle.
+pub fn fluid_fraction(parts: &Particles, k: &Kernel, x: [f64; 2], candidates: &[u32]) -> f64 {
+    let v = parts.volume();
+    candidates
+        .iter()
+        .map(|&i| {
+            let p = parts.pos[i as usize];
+            let r = ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt();
+            v * k.w(r)
+        })
+        .sum()
+}
+
+/// Free-surface height at `x`: the highest y where the fluid fraction crosses ½, found by
+/// stepping down from above the highest fluid particle in the column |x_f − x| < 2h in
+/// steps of h/4 and refining the crossing by bisection. `None` where no fluid is there (a
+/// dry gauge), never a made-up number.
+pub fn surface_height(
+    parts: &Particles,
+    k: &Kernel,
+    x: f64,
+    scratch: &mut Vec<u32>,
+) -> Option<f64> {
+    let s = k.support();
+    scratch.clear();
+    let mut top = f64::MIN;
+    let mut bottom = f64::MAX;
+    for i in 0..parts.nf {
+        let p = parts.pos[i];
+        if (p[0] - x).abs() < s && parts.flag[i] != SurfaceFlag::Isolated {
+            scratch.push(i as u32);
+            if (p[0] - x).abs() < 0.5 * s {
+                top = top.max(p[1]);
+                bottom = bottom.min(p[1]);
+            }
+        }
+    }
+    if top == f64::MIN {
+        return None;
+    }
+    let phi = |y: f64| fluid_fraction(parts, k, [x, y], scratch);
+    let step = 0.25 * k.h;
+    let mut hi = top + s;
+    let mut y = hi;
+    while y > bottom - s {
+        if phi(y) >= 0.5 {
+            let mut lo = y;
+            for _ in 0..30 {
+                let mid = 0.5 * (lo + hi);
+                if phi(mid) >= 0.5 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return Some(0.5 * (lo + hi));
+        }
+        hi = y;
+        y -= step;
+    }
+    None
+}
+
+/// Dam-break front: the largest distance from the back wall reached by the fluid body
+/// connected to it, plus half a particle spacing (a particle stands for a cell of width dx).
+/// Connected means no gap wider than 2h in the sorted x positions of fluid particles.
+/// Returns (front, column height at the back wall), both measured from the wall and bed.
+pub fn front_and_column(
+    parts: &Particles,
+    dx: f64,
+    h: f64,
+    wall_x: f64,
+    bed_y: f64,
+    positive: bool,
+    scratch: &mut Vec<f64>,
+) -> (f64, f64) {
+    let sign = if positive { 1.0 } else { -1.0 };
+    scratch.clear();
+    scratch.extend(parts.pos[..parts.nf].iter().map(|p| sign * (p[0] - wall_x)));
+    scratch.sort_by(|a, b| a.total_cmp(b));
+    let mut front = scratch.first().copied().unwrap_or(0.0);
+    for w in scratch.windows(2) {
+        if w[1] - w[0] > 2.0 * h {
+            break;
+        }
+        front = w[1];
+    }
+    let column = parts.pos[..parts.nf]
+        .iter()
+        .filter(|p| sign * (p[0] - wall_x) < 2.0 * dx)
+        .map(|p| p[1] - bed_y)
+        .fold(f64::NAN, f64::max);
+    (front + 0.5 * dx, column + 0.5 * dx)
+}
+
+/// Pressure at a point: Shepard-normalised kernel interpolation over fluid particles,
+/// P(x) = Σ_f V_f P_f W / Σ_f V_f W; `None` where no fluid particle is within 2h.
+pub fn pressure_at(parts: &Particles, k: &Kernel, x: [f64; 2]) -> Option<f64> {
+    let (mut num, mut den) = (0.0, 0.0);
+    let v = parts.volume();
+    for i in 0..parts.nf {
+        let p = parts.pos[i];
+        let r = ((p[0] - x[0]).powi(2) + (p[1] - x[1]).powi(2)).sqrt();
+        let w = k.w(r);
+        if w > 0.0 {
+            num += v * parts.p[i] * w;
+            den += v * w;
+        }
+    }
+    (den > 0.0).then(|| num / den)
+}
+
+/// Run-up on a boundary: the highest y of a fluid particle within 1.5·dx of any of the given
+/// boundary particles (those of one solid).
+pub fn runup(parts: &Particles, dx: f64, walls: &[u32]) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    let r2 = (1.5 * dx).powi(2);
+    for i in 0..parts.nf {
+        let p = parts.pos[i];
+        if best.is_some_and(|b| p[1] <= b) {
+            continue;
+        }
+        if walls.iter().any(|&w| {
+            let q = parts.pos[w as usize];
+            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) < r2
+        }) {
+            best = Some(p[1]);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::KernelKind;
+
+    fn column(dx: f64, w: f64, hgt: f64) -> Particles {
+        let mut pos = vec![];
+        let (nx, ny) = ((w / dx).round() as usize, (hgt / dx).round() as usize);
+        for j in 0..ny {
+            for i in 0..nx {
+                pos.push([(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx]);
+            }
+        }
+        let n = pos.len();
+        Particles {
+            nf: n,
+            vel: vec![[0.0; 2]; n],
+            p: vec![0.0; n],
+            rho: vec![1000.0; n],
+            flag: vec![SurfaceFlag::Interior; n],
+            pos,
+            mass: 1000.0 * dx * dx,
+            rho0: 1000.0,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn gauge_reads_column_height() {
+        let dx = 0.01;
+        let parts = column(dx, 1.0, 0.3);
+        let k = Kernel::new(KernelKind::CubicSpline, 1.3 * dx);
+        let mut s = vec![];
+        let y = surface_height(&parts, &k, 0.5, &mut s).unwrap();
+        assert!((y - 0.3).abs() < 0.5 * dx, "surface at {y}");
+        assert!(
+            surface_height(&parts, &k, 2.0, &mut s).is_none(),
+            "dry gauge"
+        );
+    }
+
+    #[test]
+    fn front_of_column_is_its_width() {
+        let dx = 0.01;
+        let parts = column(dx, 0.2, 0.4);
+        let mut s = vec![];
+        let (f, c) = front_and_column(&parts, dx, 1.3 * dx, 0.0, 0.0, true, &mut s);
+        assert!((f - 0.2).abs() < 1e-9 && (c - 0.4).abs() < 1e-9, "{f} {c}");
+    }
+}

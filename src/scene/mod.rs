@@ -1,0 +1,444 @@
+//! Scene description: the serde types of a `.ron` scene file, with defaults, plus loading,
+//! `--set` overrides, validation and the geometry the rest of the code builds from.
+//!
+//! Lengths in m, times in s, densities in kg/m³, dynamic viscosity in Pa·s, masses of lab
+//! blocks in kg (converted to kg per unit width with `width`).
+
+pub mod geometry;
+pub mod load;
+pub mod validate;
+
+pub use load::{load_scene, parse_scene, LoadedScene, SceneError};
+
+use crate::kernel::KernelKind;
+use crate::linsolve::SolveParams;
+use serde::{Deserialize, Serialize};
+
+pub type P2 = (f64, f64);
+
+/// A whole scene. Every field has a default, so a scene file names only what it changes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scene {
+    pub name: String,
+    /// Particle spacing (m). `--dx` rescales it; the smoothing length follows.
+    pub dx: f64,
+    /// h = h_factor · dx.
+    pub h_factor: f64,
+    pub kernel: KernelKind,
+    /// Body force per unit mass (m/s²).
+    pub gravity: P2,
+    pub end_time: f64,
+    /// Out-of-plane width (m): a 3D lab mass M becomes M / width per unit width.
+    pub width: f64,
+    /// Still-water level (m) that gauges measure elevation from; default: the top of the fluid.
+    pub still_water_level: Option<f64>,
+    /// x of the gauge origin in scene coordinates (e.g. the initial shoreline).
+    pub x_origin: f64,
+    pub fluid: Fluid,
+    pub regions: Vec<Region>,
+    pub solids: Vec<Solid>,
+    pub block: Option<Block>,
+    /// Periodic interval in x (lo, hi), for Poiseuille and Taylor–Green flows.
+    pub periodic_x: Option<P2>,
+    pub periodic_y: Option<P2>,
+    pub initial_velocity: InitialVelocity,
+    pub scheme: Scheme,
+    pub modified: ModifiedOptions,
+    pub paper: PaperOptions,
+    pub solver: SolveParams,
+    pub time: TimeOptions,
+    pub output: OutputOptions,
+    /// Layers of boundary particles; default: enough to fill the kernel support.
+    pub wall_layers: Option<usize>,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            name: "scene".into(),
+            dx: 0.01,
+            h_factor: 1.3,
+            kernel: KernelKind::CubicSpline,
+            gravity: (0.0, -9.81),
+            end_time: 1.0,
+            width: 1.0,
+            still_water_level: None,
+            x_origin: 0.0,
+            fluid: Fluid::default(),
+            regions: vec![],
+            solids: vec![],
+            block: None,
+            periodic_x: None,
+            periodic_y: None,
+            initial_velocity: InitialVelocity::Rest,
+            scheme: Scheme::Modified,
+            modified: ModifiedOptions::default(),
+            paper: PaperOptions::default(),
+            solver: SolveParams::default(),
+            time: TimeOptions::default(),
+            output: OutputOptions::default(),
+            wall_layers: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Fluid {
+    pub density: f64,
+    /// Dynamic viscosity μ (Pa·s) for the Newtonian model; the base viscosity otherwise.
+    pub viscosity: f64,
+    pub rheology: Rheology,
+}
+
+impl Default for Fluid {
+    fn default() -> Self {
+        Fluid {
+            density: 1000.0,
+            viscosity: 1.0e-3,
+            rheology: Rheology::Newtonian,
+        }
+    }
+}
+
+/// Viscosity law μ(γ̇). Non-Newtonian laws cap μ at `mu_max` so the viscous time-step limit
+/// stays usable.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub enum Rheology {
+    Newtonian,
+    /// μ = K γ̇^(n−1).
+    PowerLaw {
+        k: f64,
+        n: f64,
+        mu_max: f64,
+    },
+    /// Bingham–Papanastasiou: μ = μ_p + τ_y (1 − e^(−m γ̇))/γ̇.
+    BinghamPapanastasiou {
+        mu_p: f64,
+        tau_y: f64,
+        m: f64,
+        mu_max: f64,
+    },
+    /// Herschel–Bulkley with Papanastasiou regularisation: μ = K γ̇^(n−1) + τ_y (1 − e^(−m γ̇))/γ̇.
+    HerschelBulkley {
+        k: f64,
+        n: f64,
+        tau_y: f64,
+        m: f64,
+        mu_max: f64,
+    },
+}
+
+/// A region filled with fluid particles on a square lattice of spacing dx.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub enum Region {
+    Rectangle {
+        min: P2,
+        max: P2,
+    },
+    /// Any simple polygon (vertices in order).
+    Polygon {
+        points: Vec<P2>,
+    },
+}
+
+/// A fixed solid. Its shape feeds both Rapier colliders and the fluid's wall particles.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Solid {
+    pub name: String,
+    pub shape: Shape,
+    /// Coulomb friction coefficient of this solid against blocks. Rapier combines the two by
+    /// their minimum; unset, the block's `friction` is the one used.
+    pub friction: Option<f64>,
+}
+
+impl Default for Solid {
+    fn default() -> Self {
+        Solid {
+            name: "solid".into(),
+            shape: Shape::Polyline { points: vec![] },
+            friction: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub enum Shape {
+    /// Open wall: the fluid lies on the left of the path from the first point to the last,
+    /// the solid (wall_layers · dx thick) on its right.
+    Polyline { points: Vec<P2> },
+    /// One straight wall, fluid on its left as for `Polyline`.
+    Segment { a: P2, b: P2 },
+    /// A half-space wall through `point` with the fluid on the side `normal` points to,
+    /// sampled over `half_length` either side of `point`.
+    HalfSpace {
+        point: P2,
+        normal: P2,
+        half_length: f64,
+    },
+    /// A filled convex polygon (counter-clockwise or clockwise), fluid outside.
+    Polygon { points: Vec<P2> },
+}
+
+/// The sliding block.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Block {
+    pub name: String,
+    /// Convex polygon, world coordinates at t = 0.
+    pub points: Vec<P2>,
+    /// Lab mass (kg) of the whole block; per unit width it is mass / scene.width.
+    pub mass: Option<f64>,
+    /// Alternative to `mass`: density (kg/m³), mass per width = density · area.
+    pub density: Option<f64>,
+    /// Coulomb friction coefficient on the solids.
+    pub friction: f64,
+    pub restitution: f64,
+    /// The rollers guide the block: rotation locked unless this is false.
+    pub lock_rotation: bool,
+    pub motion: Motion,
+    /// Unit direction of a prescribed slide (down the slope).
+    pub direction: P2,
+}
+
+impl Default for Block {
+    fn default() -> Self {
+        Block {
+            name: "block".into(),
+            points: vec![],
+            mass: None,
+            density: None,
+            friction: 0.0,
+            restitution: 0.0,
+            lock_rotation: true,
+            motion: Motion::Dynamic,
+            direction: (
+                std::f64::consts::FRAC_1_SQRT_2,
+                -std::f64::consts::FRAC_1_SQRT_2,
+            ),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub enum Motion {
+    /// Rapier integrates gravity, fluid forces, contacts and friction.
+    Dynamic,
+    /// s(t) = s0·ln cosh(t/t0), s0 = u_t²/a0, t0 = u_t/a0, stopping at `stop` (m along the slope).
+    LnCosh { a0: f64, u_t: f64, stop: f64 },
+    /// A CSV table with columns t,s (path relative to the scene file).
+    Table { file: String },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub enum InitialVelocity {
+    Rest,
+    Uniform {
+        u: P2,
+    },
+    /// u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L).
+    TaylorGreen {
+        u0: f64,
+        l: f64,
+    },
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Scheme {
+    /// The source paper's three steps, literally.
+    Paper,
+    /// The corrected scheme of DESIGN.md §2.2.
+    Modified,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum SurfaceDetection {
+    /// ∇·r < threshold (Lee et al. 2008; Lind et al. 2012).
+    DivR,
+    /// Paper: ρ* < β ρ0.
+    Density,
+}
+
+/// Options of the modified scheme; each deviation from the paper can be switched alone.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModifiedOptions {
+    /// Gravity added in the correction step, outside the PPE (with hydrostatic wall pressure).
+    pub gravity_outside_ppe: bool,
+    /// Walls carry P_w = P_f + ρ(g − a_w)·(r_w − r_f); off: P_w = P_f.
+    pub wall_hydrostatic: bool,
+    pub surface: SurfaceDetection,
+    pub div_r_threshold: f64,
+    /// Kernel-gradient-corrected (renormalised) pressure gradient.
+    pub kernel_correction: bool,
+    /// Velocity-scaled Fickian shifting coefficient A (0 switches shifting off).
+    pub shifting: f64,
+    /// Cap on one step's shift, in units of dx.
+    pub shift_cap: f64,
+    /// Density-invariance term α·(ρ0 − ρ_sum)/(ρ0 dt²) added to the PPE source (0 = off).
+    /// The default 0.01 stops the slow volume drift of a purely divergence-free projection
+    /// (a 1 m still tank rises 1 cm in 2 s without it).
+    pub density_invariance: f64,
+    /// XSPH velocity smoothing ε (0 = off, the default here).
+    pub xsph: f64,
+    /// Morris et al. (1997) wall-distance ratio cap for the no-slip ghost velocity.
+    pub no_slip: bool,
+}
+
+impl Default for ModifiedOptions {
+    fn default() -> Self {
+        ModifiedOptions {
+            gravity_outside_ppe: true,
+            wall_hydrostatic: true,
+            surface: SurfaceDetection::DivR,
+            div_r_threshold: 1.5,
+            kernel_correction: true,
+            shifting: 2.0,
+            shift_cap: 0.1,
+            density_invariance: 0.01,
+            xsph: 0.0,
+            no_slip: true,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum RhoStar {
+    /// ρ* = ρ0 + dt Σ m_j (u_i − u_j)·∇W_ij (the paper).
+    Continuity,
+    /// ρ* = Σ m_j W_ij at x** (Shao & Lo 2003).
+    Summation,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PaperOptions {
+    pub rho_star: RhoStar,
+    /// Free surface where ρ* < β ρ0.
+    pub beta: f64,
+    /// Jacobi sweeps of the explicit PPE relaxation, per step.
+    pub jacobi_sweeps: usize,
+    pub jacobi_omega: f64,
+    pub xsph: f64,
+    /// Fixed dt (s); 0 = the paper's limits 0.1 dx/V_max and α dx²/ν.
+    pub dt: f64,
+}
+
+impl Default for PaperOptions {
+    fn default() -> Self {
+        PaperOptions {
+            rho_star: RhoStar::Continuity,
+            beta: 0.95,
+            jacobi_sweeps: 200,
+            jacobi_omega: 1.0,
+            xsph: 0.5,
+            dt: 0.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeOptions {
+    /// dt ≤ cfl · h / V_max (V_max includes the bodies).
+    pub cfl: f64,
+    /// dt ≤ force · sqrt(h / |a|_max).
+    pub force: f64,
+    /// dt ≤ viscous · h² / ν.
+    pub viscous: f64,
+    pub dt_max: f64,
+    /// Below this the run is declared unstable.
+    pub dt_min: f64,
+    /// A block moves at most this fraction of dx per fluid step.
+    pub body_dx_fraction: f64,
+    /// Rapier sub-steps per fluid step.
+    pub body_substeps: usize,
+    /// Velocity at which the run is declared blown up (m/s).
+    pub max_speed: f64,
+}
+
+impl Default for TimeOptions {
+    fn default() -> Self {
+        TimeOptions {
+            cfl: 0.25,
+            force: 0.25,
+            viscous: 0.125,
+            dt_max: 2.0e-3,
+            dt_min: 1.0e-8,
+            body_dx_fraction: 0.1,
+            body_substeps: 4,
+            max_speed: 100.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputOptions {
+    /// VTU frame interval (s); none = no frames.
+    pub frames: Option<f64>,
+    /// Write front.csv (front and column height) at this interval.
+    pub front: Option<FrontProbe>,
+    pub gauges: Vec<Gauge>,
+    /// Sampling interval of gauges, pressure probes, run-up and bodies (s).
+    pub probe_interval: f64,
+    pub pressure_probes: Vec<PressureProbe>,
+    /// Times (s) at which free-surface profiles y(x) are written.
+    pub profiles: Vec<f64>,
+    /// Names of solids whose run-up is recorded.
+    pub runup: Vec<String>,
+}
+
+impl Default for OutputOptions {
+    fn default() -> Self {
+        OutputOptions {
+            frames: None,
+            front: None,
+            gauges: vec![],
+            probe_interval: 0.01,
+            pressure_probes: vec![],
+            profiles: vec![],
+            runup: vec![],
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FrontProbe {
+    /// x of the back wall the front is measured from (m).
+    pub wall_x: f64,
+    /// y of the bed (m).
+    pub bed_y: f64,
+    /// Front travels to +x (false: to −x).
+    pub positive: bool,
+    pub interval: f64,
+}
+
+impl Default for FrontProbe {
+    fn default() -> Self {
+        FrontProbe {
+            wall_x: 0.0,
+            bed_y: 0.0,
+            positive: true,
+            interval: 0.005,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gauge {
+    pub name: String,
+    /// Position measured from `x_origin` (m).
+    pub x: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PressureProbe {
+    pub name: String,
+    pub at: P2,
+}

@@ -1,0 +1,288 @@
+//! Scene → particles, solver and bodies.
+
+use super::coupling::RapierCoupling;
+use crate::bodies::{BlockDesc, Bodies, MotionDesc, SlideLaw, SolidDesc};
+use crate::boundary::{fill_fluid, sample_walls, Spacing, WallSample};
+use crate::isph::{Solver, SolverConfig};
+use crate::kernel::Kernel;
+use crate::neighbours::Periodic;
+use crate::output::summary::{Counts, Summary};
+use crate::particles::{Owner, Particles, SurfaceFlag};
+use crate::scene::geometry::{ccw, in_convex, signed_area, solid_geometry, SolidGeometry};
+use crate::scene::{InitialVelocity, LoadedScene, Motion, Scene};
+use std::f64::consts::PI;
+
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("{0}")]
+    Bodies(#[from] crate::bodies::BodyError),
+    #[error("{path}: {msg}")]
+    Table { path: String, msg: String },
+    #[error("scene `{0}` has no fluid and no block: nothing to simulate")]
+    Empty(String),
+}
+
+/// Everything a run owns.
+pub struct Built {
+    pub parts: Particles,
+    pub solver: Solver,
+    pub coupling: Option<RapierCoupling>,
+    /// 0 fluid, 1 fixed wall, 2 body, per particle (for frames).
+    pub kinds: Vec<u8>,
+    /// Boundary particle indices of each fixed solid (for run-up).
+    pub solid_walls: Vec<Vec<u32>>,
+    pub counts: Counts,
+    /// Bounding box of the boundary particles, (min, max).
+    pub bbox: ([f64; 2], [f64; 2]),
+    pub still_water: f64,
+    pub initial_volume: f64,
+}
+
+/// The solver's configuration resolved from a scene.
+pub fn solver_config(s: &Scene) -> SolverConfig {
+    let h = s.h_factor * s.dx;
+    SolverConfig {
+        scheme: s.scheme,
+        dx: s.dx,
+        kernel: Kernel::new(s.kernel, h),
+        gravity: [s.gravity.0, s.gravity.1],
+        rho0: s.fluid.density,
+        mu: s.fluid.viscosity,
+        rheology: s.fluid.rheology.clone(),
+        modified: s.modified.clone(),
+        paper: s.paper.clone(),
+        time: s.time.clone(),
+        solve: s.solver.clone(),
+        periodic_x: s.periodic_x.map(|(lo, hi)| Periodic { lo, hi }),
+        periodic_y: s.periodic_y.map(|(lo, hi)| Periodic { lo, hi }),
+    }
+}
+
+/// Number of boundary layers that fill the kernel support 2h.
+pub fn wall_layers(s: &Scene) -> usize {
+    s.wall_layers
+        .unwrap_or_else(|| (2.0 * s.h_factor - 1e-9).ceil() as usize)
+}
+
+fn read_table(path: &std::path::Path) -> Result<(Vec<f64>, Vec<f64>), BuildError> {
+    let terr = |msg: String| BuildError::Table {
+        path: path.display().to_string(),
+        msg,
+    };
+    let series_t =
+        crate::compare::read_series(path, Some("t"), "s").map_err(|e| terr(e.to_string()))?;
+    Ok((series_t.t, series_t.v))
+}
+
+pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
+    let s = &loaded.scene;
+    let dx = s.dx;
+    let layers = wall_layers(s);
+    let thickness = layers as f64 * dx;
+    let geoms: Vec<SolidGeometry> = s
+        .solids
+        .iter()
+        .map(|so| solid_geometry(&so.shape, thickness))
+        .collect();
+    let block_poly: Option<Vec<[f64; 2]>> = s
+        .block
+        .as_ref()
+        .map(|b| ccw(b.points.iter().map(|p| [p.0, p.1]).collect()));
+    let block_geom = block_poly.as_ref().map(|p| {
+        solid_geometry(
+            &crate::scene::Shape::Polygon {
+                points: p.iter().map(|q| (q[0], q[1])).collect(),
+            },
+            thickness,
+        )
+    });
+
+    // Fluid first: the lattice minus everything solid.
+    let mut obstacles: Vec<&SolidGeometry> = geoms.iter().collect();
+    if let Some(g) = &block_geom {
+        obstacles.push(g);
+    }
+    let fluid = fill_fluid(&s.regions, dx, &obstacles);
+    if fluid.is_empty() && s.block.is_none() {
+        return Err(BuildError::Empty(s.name.clone()));
+    }
+    let mut spacing = Spacing::new(0.5 * dx);
+    let mut walls: Vec<(WallSample, Owner)> = vec![];
+    let mut solid_walls = vec![];
+    for (k, g) in geoms.iter().enumerate() {
+        let start = walls.len();
+        let others: Vec<&SolidGeometry> = geoms.iter().collect();
+        // A row particle is kept if it lies inside any solid, so walls that meet join up.
+        let ws = sample_walls(
+            &g.edges,
+            |p| others.iter().any(|o| o.contains(p, 0.0)),
+            dx,
+            layers,
+            &mut spacing,
+        );
+        walls.extend(ws.into_iter().map(|w| (w, Owner::Solid(k as u32))));
+        solid_walls
+            .push(((start + fluid.len()) as u32..(walls.len() + fluid.len()) as u32).collect());
+    }
+    let n_fixed = walls.len();
+    // Body particles are sampled on their own: they move, so they never merge with walls.
+    if let (Some(g), Some(poly)) = (&block_geom, &block_poly) {
+        let mut sp = Spacing::new(0.5 * dx);
+        let ws = sample_walls(&g.edges, |p| in_convex(poly, p, 0.0), dx, layers, &mut sp);
+        walls.extend(ws.into_iter().map(|w| (w, Owner::Body(0))));
+    }
+
+    let nf = fluid.len();
+    let rho0 = s.fluid.density;
+    let mut parts = Particles {
+        nf,
+        pos: fluid
+            .iter()
+            .copied()
+            .chain(walls.iter().map(|w| w.0.pos))
+            .collect(),
+        vel: vec![[0.0; 2]; nf + walls.len()],
+        p: vec![0.0; nf],
+        rho: vec![rho0; nf],
+        flag: vec![SurfaceFlag::Interior; nf],
+        wall_acc: vec![[0.0; 2]; walls.len()],
+        wall_normal: walls.iter().map(|w| w.0.normal).collect(),
+        wall_depth: walls.iter().map(|w| w.0.depth).collect(),
+        wall_owner: walls.iter().map(|w| w.1).collect(),
+        wall_local: walls.iter().map(|w| w.0.pos).collect(),
+        wall_local_normal: walls.iter().map(|w| w.0.normal).collect(),
+        mass: rho0 * dx * dx,
+        rho0,
+    };
+    for (i, x) in fluid.iter().enumerate() {
+        parts.vel[i] = match &s.initial_velocity {
+            InitialVelocity::Rest => [0.0, 0.0],
+            InitialVelocity::Uniform { u } => [u.0, u.1],
+            InitialVelocity::TaylorGreen { u0, l } => {
+                let (a, b) = (2.0 * PI * x[0] / l, 2.0 * PI * x[1] / l);
+                [-u0 * a.cos() * b.sin(), u0 * a.sin() * b.cos()]
+            }
+        };
+    }
+
+    let coupling = match (&s.block, &block_poly) {
+        (Some(b), Some(poly)) => {
+            let mass = match (b.mass, b.density) {
+                (Some(m), _) => m / s.width,
+                (None, Some(d)) => d * signed_area(poly).abs(),
+                _ => unreachable!("validated"),
+            };
+            let motion = match &b.motion {
+                Motion::Dynamic => MotionDesc::Dynamic,
+                Motion::LnCosh { a0, u_t, stop } => MotionDesc::Prescribed {
+                    dir: [b.direction.0, b.direction.1],
+                    law: SlideLaw::LnCosh {
+                        a0: *a0,
+                        u_t: *u_t,
+                        stop: *stop,
+                    },
+                },
+                Motion::Table { file } => {
+                    let (t, sv) = read_table(&loaded.dir().join(file))?;
+                    MotionDesc::Prescribed {
+                        dir: [b.direction.0, b.direction.1],
+                        law: SlideLaw::Table { t, s: sv },
+                    }
+                }
+            };
+            let solids: Vec<SolidDesc> = s
+                .solids
+                .iter()
+                .zip(&geoms)
+                .map(|(so, g)| SolidDesc {
+                    name: so.name.clone(),
+                    parts: g.parts.clone(),
+                    // Rapier takes the minimum of the two: an unset solid defers to the block.
+                    friction: so.friction.unwrap_or(f64::MAX.sqrt()),
+                })
+                .collect();
+            let block = BlockDesc {
+                name: b.name.clone(),
+                vertices: poly.clone(),
+                mass,
+                friction: b.friction,
+                restitution: b.restitution,
+                lock_rotation: b.lock_rotation,
+                motion,
+            };
+            let g = [s.gravity.0, s.gravity.1];
+            let bodies = Bodies::new(&solids, &[block], g)?;
+            let c = RapierCoupling::new(bodies, &mut parts, s.time.body_substeps);
+            Some(c)
+        }
+        _ => None,
+    };
+
+    let kinds: Vec<u8> = (0..parts.n())
+        .map(|i| {
+            if i < nf {
+                0
+            } else if matches!(parts.wall_owner[i - nf], Owner::Body(_)) {
+                2
+            } else {
+                1
+            }
+        })
+        .collect();
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in parts.pos[nf..nf + n_fixed].iter().chain(if n_fixed == 0 {
+        fluid.iter()
+    } else {
+        [].iter()
+    }) {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    if let Some((a, b)) = s.periodic_x {
+        (lo[0], hi[0]) = (a, b);
+    }
+    if let Some((a, b)) = s.periodic_y {
+        (lo[1], hi[1]) = (a, b);
+    }
+    let still_water = s
+        .still_water_level
+        .unwrap_or_else(|| fluid.iter().map(|p| p[1]).fold(f64::MIN, f64::max) + 0.5 * dx);
+    let counts = Counts {
+        fluid: nf,
+        wall: n_fixed,
+        body: walls.len() - n_fixed,
+    };
+    let solver = Solver::new(solver_config(s));
+    Ok(Built {
+        parts,
+        solver,
+        coupling,
+        kinds,
+        solid_walls,
+        counts,
+        bbox: (lo, hi),
+        still_water,
+        initial_volume: nf as f64 * dx * dx,
+    })
+}
+
+impl Built {
+    pub fn summary_header(&self, loaded: &LoadedScene) -> Summary {
+        let s = &loaded.scene;
+        Summary {
+            scene: s.name.clone(),
+            scene_file: loaded.path.display().to_string(),
+            scene_hash: loaded.hash.clone(),
+            overrides: loaded.overrides.clone(),
+            code_version: format!("slidewave {}", env!("CARGO_PKG_VERSION")),
+            scheme: format!("{:?}", s.scheme),
+            dx: s.dx,
+            h: s.h_factor * s.dx,
+            particles: self.counts.clone(),
+            end_time_s: s.end_time,
+            threads: rayon::current_num_threads(),
+            status: "running".into(),
+            ..Default::default()
+        }
+    }
+}

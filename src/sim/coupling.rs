@@ -1,0 +1,83 @@
+//! The Rapier side of the fluid–body seam: places body particles at the body pose and hands
+//! the fluid's loads to Rapier.
+
+use crate::bodies::{Bodies, FluidLoad};
+use crate::isph::{BodyLoad, Coupling};
+use crate::particles::{Owner, Particles};
+
+pub struct RapierCoupling {
+    pub bodies: Bodies,
+    substeps: usize,
+    /// Body particle indices (into the combined arrays) and their body.
+    members: Vec<(u32, u32)>,
+    loads: Vec<FluidLoad>,
+}
+
+impl RapierCoupling {
+    /// Converts the body particles' positions to body-frame coordinates (origin at the
+    /// centre of mass at t = 0, axes as the world's).
+    pub fn new(bodies: Bodies, parts: &mut Particles, substeps: usize) -> Self {
+        let nf = parts.nf;
+        let mut members = vec![];
+        for w in 0..parts.nw() {
+            if let Owner::Body(k) = parts.wall_owner[w] {
+                let (t, _) = bodies.pose(k as usize);
+                let p = parts.pos[nf + w];
+                parts.wall_local[w] = [p[0] - t[0], p[1] - t[1]];
+                members.push(((nf + w) as u32, k));
+            }
+        }
+        let n = bodies.len();
+        RapierCoupling {
+            bodies,
+            substeps,
+            members,
+            loads: vec![FluidLoad::default(); n],
+        }
+    }
+}
+
+impl Coupling for RapierCoupling {
+    fn bodies(&self) -> usize {
+        self.bodies.len()
+    }
+
+    fn update_boundaries(&self, parts: &mut Particles) {
+        let nf = parts.nf;
+        for &(j, k) in &self.members {
+            let (j, k) = (j as usize, k as usize);
+            let w = j - nf;
+            let (p, v, a) = self.bodies.point_kinematics(k, parts.wall_local[w]);
+            let (_, angle) = self.bodies.pose(k);
+            let (s, c) = angle.sin_cos();
+            let n = parts.wall_local_normal[w];
+            parts.pos[j] = p;
+            parts.vel[j] = v;
+            parts.wall_acc[w] = a;
+            parts.wall_normal[w] = [c * n[0] - s * n[1], s * n[0] + c * n[1]];
+        }
+    }
+
+    fn centre(&self, k: usize) -> [f64; 2] {
+        self.bodies.state(k).com
+    }
+
+    fn max_speed(&self) -> f64 {
+        (0..self.bodies.len())
+            .map(|k| self.bodies.max_point_speed(k))
+            .fold(0.0, f64::max)
+    }
+
+    fn transmit_forces(&mut self, t: f64, dt: f64, loads: &[BodyLoad]) -> Result<(), String> {
+        for (o, l) in self.loads.iter_mut().zip(loads) {
+            *o = FluidLoad {
+                pressure: l.pressure,
+                viscous: l.viscous,
+                torque: l.torque,
+            };
+        }
+        self.bodies
+            .step(t, dt, self.substeps, &self.loads)
+            .map_err(|e| e.to_string())
+    }
+}

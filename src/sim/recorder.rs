@@ -1,0 +1,346 @@
+//! Samples the probes at their own intervals and writes them, plus frames and profiles.
+
+use super::Built;
+use crate::isph::StepReport;
+use crate::output::{summary::FinalState, vtu, write_profile, Series, Summary};
+use crate::particles::SurfaceFlag;
+use crate::probes;
+use crate::scene::LoadedScene;
+use std::path::{Path, PathBuf};
+
+pub struct Recorder {
+    dir: PathBuf,
+    scene: crate::scene::Scene,
+    gauges: Option<Series>,
+    front: Option<Series>,
+    pressure: Option<Series>,
+    runup: Option<(Series, Vec<usize>)>,
+    bodies: Option<Series>,
+    next_probe: f64,
+    next_front: f64,
+    next_frame: f64,
+    frames: Vec<(f64, String)>,
+    profiles_done: usize,
+    scratch_u: Vec<u32>,
+    scratch_f: Vec<f64>,
+    written: Vec<String>,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> anyhow::Error + '_ {
+    move |e| anyhow::anyhow!("cannot write {}: {e}", path.display())
+}
+
+impl Recorder {
+    pub fn new(dir: &Path, loaded: &LoadedScene, b: &Built) -> anyhow::Result<Self> {
+        let s = &loaded.scene;
+        let o = &s.output;
+        let open = |name: &str, header: Vec<String>| -> anyhow::Result<Series> {
+            let p = dir.join(name);
+            Series::create(&p, &header).map_err(io(&p))
+        };
+        let mut written = vec![];
+        let gauges = if o.gauges.is_empty() {
+            None
+        } else {
+            written.push("gauges.csv".into());
+            Some(open(
+                "gauges.csv",
+                std::iter::once("t".into())
+                    .chain(o.gauges.iter().map(|g| g.name.clone()))
+                    .collect(),
+            )?)
+        };
+        let front = match &o.front {
+            Some(_) => {
+                written.push("front.csv".into());
+                Some(open(
+                    "front.csv",
+                    vec!["t".into(), "front".into(), "column".into()],
+                )?)
+            }
+            None => None,
+        };
+        let pressure = if o.pressure_probes.is_empty() {
+            None
+        } else {
+            written.push("pressure.csv".into());
+            Some(open(
+                "pressure.csv",
+                std::iter::once("t".into())
+                    .chain(o.pressure_probes.iter().map(|g| g.name.clone()))
+                    .collect(),
+            )?)
+        };
+        let runup = if o.runup.is_empty() {
+            None
+        } else {
+            let mut idx = vec![];
+            for name in &o.runup {
+                let k = s
+                    .solids
+                    .iter()
+                    .position(|so| &so.name == name)
+                    .ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "output.runup names solid `{name}`, which the scene does not have"
+                        )
+                    })?;
+                idx.push(k);
+            }
+            written.push("runup.csv".into());
+            Some((
+                open(
+                    "runup.csv",
+                    std::iter::once("t".into())
+                        .chain(o.runup.iter().cloned())
+                        .collect(),
+                )?,
+                idx,
+            ))
+        };
+        let bodies = if b.coupling.is_some() {
+            written.push("bodies.csv".into());
+            Some(open(
+                "bodies.csv",
+                "t,body,x,y,angle,vx,vy,omega,fp_x,fp_y,fv_x,fv_y,fc_x,fc_y,ff_x,ff_y,torque_fluid"
+                    .split(',')
+                    .map(String::from)
+                    .collect(),
+            )?)
+        } else {
+            None
+        };
+        if !o.profiles.is_empty() {
+            let p = dir.join("profiles");
+            std::fs::create_dir_all(&p).map_err(io(&p))?;
+        }
+        if o.frames.is_some() {
+            let p = dir.join("frames");
+            std::fs::create_dir_all(&p).map_err(io(&p))?;
+        }
+        Ok(Recorder {
+            dir: dir.to_path_buf(),
+            scene: s.clone(),
+            gauges,
+            front,
+            pressure,
+            runup,
+            bodies,
+            next_probe: 0.0,
+            next_front: 0.0,
+            next_frame: 0.0,
+            frames: vec![],
+            profiles_done: 0,
+            scratch_u: vec![],
+            scratch_f: vec![],
+            written,
+        })
+    }
+
+    pub fn outputs(&self) -> Vec<String> {
+        let mut v = self.written.clone();
+        if !self.frames.is_empty() {
+            v.push("frames/frames.pvd".into());
+        }
+        v
+    }
+
+    /// Samples every probe whose interval has elapsed (all of them when `force`).
+    pub fn sample(&mut self, t: f64, b: &Built, force: bool) -> anyhow::Result<()> {
+        let s = &self.scene;
+        let k = b.solver.cfg.kernel;
+        let eps = 1e-9;
+        if force || t + eps >= self.next_probe {
+            self.next_probe = (t / s.output.probe_interval + eps).floor() * s.output.probe_interval
+                + s.output.probe_interval;
+            if let Some(g) = &mut self.gauges {
+                let vals: Vec<Option<f64>> = s
+                    .output
+                    .gauges
+                    .iter()
+                    .map(|gg| {
+                        probes::surface_height(&b.parts, &k, s.x_origin + gg.x, &mut self.scratch_u)
+                            .map(|y| y - b.still_water)
+                    })
+                    .collect();
+                g.row(t, &vals).map_err(io(&g.path.clone()))?;
+            }
+            if let Some(p) = &mut self.pressure {
+                let vals: Vec<Option<f64>> = s
+                    .output
+                    .pressure_probes
+                    .iter()
+                    .map(|pp| probes::pressure_at(&b.parts, &k, [pp.at.0, pp.at.1]))
+                    .collect();
+                p.row(t, &vals).map_err(io(&p.path.clone()))?;
+            }
+            if let Some((r, idx)) = &mut self.runup {
+                let vals: Vec<Option<f64>> = idx
+                    .iter()
+                    .map(|&i| probes::runup(&b.parts, s.dx, &b.solid_walls[i]))
+                    .collect();
+                r.row(t, &vals).map_err(io(&r.path.clone()))?;
+            }
+            if let (Some(f), Some(c)) = (&mut self.bodies, &b.coupling) {
+                for kk in 0..c.bodies.len() {
+                    let st = c.bodies.state(kk);
+                    let l = c.bodies.ledger(kk);
+                    let v = [
+                        st.com[0],
+                        st.com[1],
+                        st.angle,
+                        st.vel[0],
+                        st.vel[1],
+                        st.omega,
+                        l.pressure[0],
+                        l.pressure[1],
+                        l.viscous[0],
+                        l.viscous[1],
+                        l.contact_normal[0],
+                        l.contact_normal[1],
+                        l.friction[0],
+                        l.friction[1],
+                        l.torque_fluid,
+                    ];
+                    f.row_named(t, c.bodies.name(kk), &v)
+                        .map_err(io(&f.path.clone()))?;
+                }
+            }
+        }
+        if let (Some(f), Some(fp)) = (&mut self.front, &s.output.front) {
+            if force || t + eps >= self.next_front {
+                self.next_front = (t / fp.interval + eps).floor() * fp.interval + fp.interval;
+                let (front, col) = probes::front_and_column(
+                    &b.parts,
+                    s.dx,
+                    k.h,
+                    fp.wall_x,
+                    fp.bed_y,
+                    fp.positive,
+                    &mut self.scratch_f,
+                );
+                f.row(t, &[Some(front), Some(col)])
+                    .map_err(io(&f.path.clone()))?;
+            }
+        }
+        let frames = s.output.frames;
+        while self.profiles_done < self.scene.output.profiles.len()
+            && t + eps >= self.scene.output.profiles[self.profiles_done]
+        {
+            let tp = self.scene.output.profiles[self.profiles_done];
+            self.write_profile(tp, b)?;
+            self.profiles_done += 1;
+        }
+        if let Some(dtf) = frames {
+            if t + eps >= self.next_frame
+                || (force && self.frames.last().is_none_or(|f| f.0 < t - eps))
+            {
+                self.next_frame = (t / dtf + eps).floor() * dtf + dtf;
+                let name = format!("frame_{:05}.vtu", self.frames.len());
+                let p = self.dir.join("frames").join(&name);
+                vtu::write_frame(&p, &b.parts, &b.kinds).map_err(io(&p))?;
+                self.frames.push((t, name));
+                let pvd = self.dir.join("frames").join("frames.pvd");
+                vtu::write_pvd(&pvd, &self.frames).map_err(io(&pvd))?;
+            }
+        }
+        Ok(())
+    }
+
+    fn write_profile(&mut self, tp: f64, b: &Built) -> anyhow::Result<()> {
+        let k = b.solver.cfg.kernel;
+        let dx = self.scene.dx;
+        let nf = b.parts.nf;
+        let (x0, x1) = b.parts.pos[..nf]
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[0]), a.1.max(p[0])));
+        let n = if nf == 0 {
+            0
+        } else {
+            ((x1 - x0) / dx).ceil() as usize + 1
+        };
+        let xs: Vec<f64> = (0..n).map(|i| x0 + i as f64 * dx).collect();
+        let ys: Vec<Option<f64>> = xs
+            .iter()
+            .map(|&x| probes::surface_height(&b.parts, &k, x, &mut self.scratch_u))
+            .collect();
+        let name = format!("profile_{tp:.3}.csv");
+        let p = self.dir.join("profiles").join(&name);
+        write_profile(&p, &xs, &ys).map_err(io(&p))?;
+        self.written.push(format!("profiles/{name}"));
+        Ok(())
+    }
+}
+
+impl Summary {
+    /// Folds one step's report into the run statistics.
+    pub fn record_step(&mut self, rep: &StepReport, t: f64) {
+        let n = self.steps as f64;
+        self.steps += 1;
+        let m = self.steps as f64;
+        let p = &mut self.ppe;
+        p.iterations_mean = (p.iterations_mean * n + rep.ppe.iterations as f64) / m;
+        p.iterations_max = p.iterations_max.max(rep.ppe.iterations);
+        p.residual_mean = (p.residual_mean * n + rep.ppe.relative_residual) / m;
+        p.residual_max = p.residual_max.max(rep.ppe.relative_residual);
+        p.unknowns_mean = (p.unknowns_mean * n + rep.unknowns as f64) / m;
+        if !rep.ppe.converged {
+            p.unconverged_steps += 1;
+        }
+        self.dt_min_s = if n == 0.0 {
+            rep.dt
+        } else {
+            self.dt_min_s.min(rep.dt)
+        };
+        self.dt_max_s = self.dt_max_s.max(rep.dt);
+        *self.dt_limits.entry(rep.dt_limit.to_string()).or_default() += 1;
+        self.reprojected_particles += rep.reprojected;
+        if let Some(d) = &rep.diagnostic {
+            let kind: String = d.chars().take(24).collect();
+            if !self.diagnostics.iter().any(|x| x.contains(&kind)) {
+                self.diagnostics
+                    .push(format!("t = {t:.5} s: {d} (first occurrence)"));
+            }
+        }
+        self.simulated_time_s = t;
+    }
+
+    /// Final state, status and timings.
+    pub fn finish(&mut self, b: &Built, t: f64, wall: f64, failure: Option<String>) {
+        let parts = &b.parts;
+        let nf = parts.nf;
+        let (lo, hi) = b.bbox;
+        let margin = 2.0 * b.solver.cfg.dx;
+        let escaped = parts.pos[..nf]
+            .iter()
+            .filter(|p| p[0] < lo[0] - margin || p[0] > hi[0] + margin || p[1] < lo[1] - margin)
+            .count();
+        let (mut vmax, mut ke) = (0.0f64, 0.0);
+        for u in &parts.vel[..nf] {
+            let s2 = u[0] * u[0] + u[1] * u[1];
+            vmax = vmax.max(s2.sqrt());
+            ke += 0.5 * parts.mass * s2;
+        }
+        self.final_state = FinalState {
+            max_speed: vmax,
+            kinetic_energy: ke,
+            volume: b.initial_volume,
+            surface_particles: parts
+                .flag
+                .iter()
+                .filter(|&&f| f == SurfaceFlag::Surface)
+                .count(),
+            escaped,
+        };
+        self.simulated_time_s = t;
+        self.wall_time_s = wall;
+        self.stages = b.solver.times.clone();
+        match failure {
+            None => self.status = "ok".into(),
+            Some(r) => {
+                self.status = "failed".into();
+                self.reason = Some(r);
+            }
+        }
+    }
+}
