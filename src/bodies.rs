@@ -28,12 +28,10 @@
 //! resting on a solid sits a few tens of µm inside it (30 µm for 2 kg/m on a 30° slope).
 
 use rapier2d_f64::dynamics::{
-    CCDSolver, CoefficientCombineRule, ImpulseJointSet, IntegrationParameters, IslandManager,
-    LockedAxes, MultibodyJointSet, RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SoftBodySet,
+    CCDSolver, CoefficientCombineRule, ImpulseJointSet, IntegrationParameters, IslandManager, LockedAxes,
+    MultibodyJointSet, RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SoftBodySet,
 };
-use rapier2d_f64::geometry::{
-    BroadPhaseBvh, ColliderBuilder, ColliderHandle, ColliderSet, NarrowPhase, SharedShape,
-};
+use rapier2d_f64::geometry::{BroadPhaseBvh, ColliderBuilder, ColliderHandle, ColliderSet, NarrowPhase, SharedShape};
 use rapier2d_f64::math::{Pose, Vector};
 use rapier2d_f64::parry::mass_properties::MassProperties;
 use rapier2d_f64::parry::shape::ConvexPolygon;
@@ -123,9 +121,7 @@ impl SlideLaw {
                     ));
                 }
                 if stop.is_nan() || *stop < 0.0 {
-                    return bad(format!(
-                        "block '{block}': LnCosh stop must be ≥ 0 (got {stop})"
-                    ));
+                    return bad(format!("block '{block}': LnCosh stop must be ≥ 0 (got {stop})"));
                 }
             }
             SlideLaw::Table { t, s } => {
@@ -137,14 +133,10 @@ impl SlideLaw {
                     ));
                 }
                 if t.iter().chain(s.iter()).any(|v| !v.is_finite()) {
-                    return bad(format!(
-                        "block '{block}': slide table has non-finite entries"
-                    ));
+                    return bad(format!("block '{block}': slide table has non-finite entries"));
                 }
                 if t.windows(2).any(|w| w[1] <= w[0]) {
-                    return bad(format!(
-                        "block '{block}': slide table times must increase strictly"
-                    ));
+                    return bad(format!("block '{block}': slide table times must increase strictly"));
                 }
                 // The vertices give the pose at t = 0; a non-zero s(0) would teleport the block.
                 if self.eval(0.0).0.abs() > 1e-12 {
@@ -211,11 +203,7 @@ pub struct FluidLoad {
 pub enum BodyError {
     /// Initial overlap deeper than the tolerance.
     #[error("block '{block}' overlaps '{solid}' by {depth:.3e} m at start")]
-    Overlap {
-        block: String,
-        solid: String,
-        depth: f64,
-    },
+    Overlap { block: String, solid: String, depth: f64 },
     /// Non-finite state, or Rapier quarantined the body.
     #[error("block '{block}' quarantined at t = {t}: non-finite state")]
     Quarantined { block: String, t: f64 },
@@ -235,10 +223,7 @@ pub struct BodyOptions {
 
 impl Default for BodyOptions {
     fn default() -> Self {
-        Self {
-            overlap_tolerance: 1e-4,
-            solver_iterations: 4,
-        }
+        Self { overlap_tolerance: 1e-4, solver_iterations: 4 }
     }
 }
 
@@ -301,11 +286,7 @@ fn finite2(p: Vec2) -> bool {
 // `!(x > y)` on purpose throughout: a NaN must fail the check.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 fn check_convex(poly: &[Vec2], what: &str) -> Result<(), BodyError> {
-    let bad = |why: &str| {
-        Err(BodyError::Invalid {
-            what: format!("{what}: {why}"),
-        })
-    };
+    let bad = |why: &str| Err(BodyError::Invalid { what: format!("{what}: {why}") });
     if poly.len() < 3 {
         return bad("polygon needs at least 3 vertices");
     }
@@ -313,16 +294,10 @@ fn check_convex(poly: &[Vec2], what: &str) -> Result<(), BodyError> {
         return bad("polygon has non-finite vertices");
     }
     let n = poly.len();
-    let (area2, scale) = poly
-        .iter()
-        .enumerate()
-        .fold((0.0, 0.0f64), |(s, m), (i, p)| {
-            let q = poly[(i + 1) % n];
-            (
-                s + cross(*p, q),
-                m.max(sub(q, *p)[0].abs()).max(sub(q, *p)[1].abs()),
-            )
-        });
+    let (area2, scale) = poly.iter().enumerate().fold((0.0, 0.0f64), |(s, m), (i, p)| {
+        let q = poly[(i + 1) % n];
+        (s + cross(*p, q), m.max(sub(q, *p)[0].abs()).max(sub(q, *p)[1].abs()))
+    });
     if !(area2 > 1e-12 * scale * scale) {
         return bad("polygon is clockwise or degenerate (vertices must be counter-clockwise)");
     }
@@ -343,9 +318,7 @@ fn check_convex(poly: &[Vec2], what: &str) -> Result<(), BodyError> {
 fn polygon_props(poly: &[Vec2]) -> (f64, Vec2, f64) {
     // Work relative to the vertex mean: keeps the sums well-conditioned far from the origin.
     let n = poly.len();
-    let o = poly.iter().fold([0.0, 0.0], |s, p| {
-        [s[0] + p[0] / n as f64, s[1] + p[1] / n as f64]
-    });
+    let o = poly.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0] / n as f64, s[1] + p[1] / n as f64]);
     let (mut area2, mut cx, mut cy, mut j) = (0.0, 0.0, 0.0, 0.0);
     for i in 0..n {
         let p = sub(poly[i], o);
@@ -354,8 +327,7 @@ fn polygon_props(poly: &[Vec2]) -> (f64, Vec2, f64) {
         area2 += c;
         cx += (p[0] + q[0]) * c;
         cy += (p[1] + q[1]) * c;
-        j +=
-            c * (p[0] * p[0] + p[1] * p[1] + p[0] * q[0] + p[1] * q[1] + q[0] * q[0] + q[1] * q[1]);
+        j += c * (p[0] * p[0] + p[1] * p[1] + p[0] * q[0] + p[1] * q[1] + q[0] * q[0] + q[1] * q[1]);
     }
     let area = 0.5 * area2;
     let c = [cx / (3.0 * area2), cy / (3.0 * area2)];
@@ -390,12 +362,7 @@ fn inside_convex(poly: &[Vec2], p: Vec2, tol: f64) -> bool {
 /// so the SPH wall geometry (the original polygons) and the Rapier geometry agree on every
 /// reachable surface.
 fn hide_internal_edges(parts: &[Vec<Vec2>], eps: f64) -> Vec<Vec<Vec2>> {
-    let covered = |i: usize, p: Vec2| {
-        parts
-            .iter()
-            .enumerate()
-            .any(|(k, q)| k != i && inside_convex(q, p, 1e-12))
-    };
+    let covered = |i: usize, p: Vec2| parts.iter().enumerate().any(|(k, q)| k != i && inside_convex(q, p, 1e-12));
     const SAMPLES: [f64; 5] = [1e-3, 0.25, 0.5, 0.75, 1.0 - 1e-3];
     let mut out = Vec::with_capacity(parts.len());
     for (i, part) in parts.iter().enumerate() {
@@ -440,11 +407,8 @@ fn hide_internal_edges(parts: &[Vec<Vec2>], eps: f64) -> Vec<Vec<Vec2>> {
 }
 
 fn convex_shape(poly: &[Vec2], what: &str) -> Result<ConvexPolygon, BodyError> {
-    ConvexPolygon::from_convex_polyline(poly.iter().map(|p| v(*p)).collect()).ok_or_else(|| {
-        BodyError::Invalid {
-            what: format!("{what}: parry rejected the polygon"),
-        }
-    })
+    ConvexPolygon::from_convex_polyline(poly.iter().map(|p| v(*p)).collect())
+        .ok_or_else(|| BodyError::Invalid { what: format!("{what}: parry rejected the polygon") })
 }
 
 /// Smallest signed distance between two convex shapes (negative = penetration depth).
@@ -457,11 +421,7 @@ fn signed_distance(p1: &Pose, s1: &ConvexPolygon, p2: &Pose, s2: &ConvexPolygon)
 
 impl Bodies {
     /// Builds the Rapier world with [`BodyOptions::default`].
-    pub fn new(
-        solids: &[SolidDesc],
-        blocks: &[BlockDesc],
-        gravity: Vec2,
-    ) -> Result<Self, BodyError> {
+    pub fn new(solids: &[SolidDesc], blocks: &[BlockDesc], gravity: Vec2) -> Result<Self, BodyError> {
         Self::with_options(solids, blocks, gravity, BodyOptions::default())
     }
 
@@ -479,9 +439,7 @@ impl Bodies {
             return Err(invalid("gravity must be finite".into()));
         }
         if !(opts.overlap_tolerance >= 0.0) || opts.solver_iterations == 0 {
-            return Err(invalid(
-                "overlap tolerance must be ≥ 0 and solver iterations ≥ 1".into(),
-            ));
+            return Err(invalid("overlap tolerance must be ≥ 0 and solver iterations ≥ 1".into()));
         }
 
         // Validate and build parry shapes first so that overlap checks see exactly the
@@ -490,10 +448,7 @@ impl Bodies {
         let mut solid_shapes: Vec<(usize, ConvexPolygon)> = Vec::new();
         for (i, s) in solids.iter().enumerate() {
             if !(s.friction.is_finite() && s.friction >= 0.0) {
-                return Err(invalid(format!(
-                    "solid '{}': friction must be finite and ≥ 0",
-                    s.name
-                )));
+                return Err(invalid(format!("solid '{}': friction must be finite and ≥ 0", s.name)));
             }
             if s.parts.is_empty() {
                 return Err(invalid(format!("solid '{}' has no parts", s.name)));
@@ -516,10 +471,7 @@ impl Bodies {
         for b in blocks {
             let what = format!("block '{}'", b.name);
             if !(b.mass.is_finite() && b.mass > 0.0) {
-                return Err(invalid(format!(
-                    "{what}: mass must be finite and > 0 (got {})",
-                    b.mass
-                )));
+                return Err(invalid(format!("{what}: mass must be finite and > 0 (got {})", b.mass)));
             }
             if !(b.friction.is_finite() && b.friction >= 0.0) {
                 return Err(invalid(format!("{what}: friction must be finite and ≥ 0")));
@@ -536,25 +488,14 @@ impl Bodies {
                 MotionDesc::Prescribed { dir, law } => {
                     let len = (dir[0] * dir[0] + dir[1] * dir[1]).sqrt();
                     if !(len.is_finite() && len > 0.0) {
-                        return Err(invalid(format!(
-                            "{what}: prescribed direction must be non-zero"
-                        )));
+                        return Err(invalid(format!("{what}: prescribed direction must be non-zero")));
                     }
                     law.validate(&b.name)?;
-                    Motion::Prescribed {
-                        dir: [dir[0] / len, dir[1] / len],
-                        law: law.clone(),
-                    }
+                    Motion::Prescribed { dir: [dir[0] / len, dir[1] / len], law: law.clone() }
                 }
             };
             // Uniform density ρ = m/A, so I = ρ·J_C.
-            preps.push(Prep {
-                local,
-                shape,
-                com,
-                inertia: b.mass / area * j_c,
-                motion,
-            });
+            preps.push(Prep { local, shape, com, inertia: b.mass / area * j_c, motion });
         }
 
         // Initial overlaps: block–solid and block–block.
@@ -572,28 +513,16 @@ impl Bodies {
                 }
             }
             for (b2, p2) in blocks.iter().zip(&preps).skip(k + 1) {
-                let d = signed_distance(
-                    &pose,
-                    &p.shape,
-                    &Pose::from_translation(v(p2.com)),
-                    &p2.shape,
-                );
+                let d = signed_distance(&pose, &p.shape, &Pose::from_translation(v(p2.com)), &p2.shape);
                 if d < -tol {
-                    return Err(BodyError::Overlap {
-                        block: b.name.clone(),
-                        solid: b2.name.clone(),
-                        depth: -d,
-                    });
+                    return Err(BodyError::Overlap { block: b.name.clone(), solid: b2.name.clone(), depth: -d });
                 }
             }
         }
 
         let polys: Vec<Vec<Vec2>> = solid_parts.iter().map(|(_, p)| p.clone()).collect();
-        let rapier_parts: Vec<(usize, Vec<Vec2>)> = solid_parts
-            .iter()
-            .map(|(i, _)| *i)
-            .zip(hide_internal_edges(&polys, tol.max(1e-9)))
-            .collect();
+        let rapier_parts: Vec<(usize, Vec<Vec2>)> =
+            solid_parts.iter().map(|(i, _)| *i).zip(hide_internal_edges(&polys, tol.max(1e-9))).collect();
 
         let mut rigid_bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
@@ -643,16 +572,9 @@ impl Bodies {
             rigid_bodies[handle].recompute_mass_properties_from_colliders(&colliders);
             let got = rigid_bodies[handle].mass();
             if (got - b.mass).abs() > 1e-12 * b.mass {
-                return Err(invalid(format!(
-                    "block '{}': Rapier mass {got} ≠ requested {}",
-                    b.name, b.mass
-                )));
+                return Err(invalid(format!("block '{}': Rapier mass {got} ≠ requested {}", b.name, b.mass)));
             }
-            let r_max = p
-                .local
-                .iter()
-                .map(|q| (q[0] * q[0] + q[1] * q[1]).sqrt())
-                .fold(0.0, f64::max);
+            let r_max = p.local.iter().map(|q| (q[0] * q[0] + q[1] * q[1]).sqrt()).fold(0.0, f64::max);
             let vel0 = match &p.motion {
                 Motion::Dynamic => [0.0, 0.0],
                 Motion::Prescribed { dir, law } => {
@@ -669,19 +591,12 @@ impl Bodies {
                 inertia: p.inertia,
                 start_com: p.com,
                 motion: p.motion,
-                state: BodyState {
-                    com: p.com,
-                    vel: vel0,
-                    ..Default::default()
-                },
+                state: BodyState { com: p.com, vel: vel0, ..Default::default() },
                 ledger: ForceLedger::default(),
             });
         }
 
-        let params = IntegrationParameters {
-            num_solver_iterations: opts.solver_iterations,
-            ..Default::default()
-        };
+        let params = IntegrationParameters { num_solver_iterations: opts.solver_iterations, ..Default::default() };
         Ok(Self {
             gravity: v(gravity),
             params,
@@ -757,10 +672,7 @@ impl Bodies {
         let pos = [s.com[0] + r[0], s.com[1] + r[1]];
         let vel = [s.vel[0] - s.omega * r[1], s.vel[1] + s.omega * r[0]];
         let w2 = s.omega * s.omega;
-        let acc = [
-            s.acc[0] - s.alpha * r[1] - w2 * r[0],
-            s.acc[1] + s.alpha * r[0] - w2 * r[1],
-        ];
+        let acc = [s.acc[0] - s.alpha * r[1] - w2 * r[0], s.acc[1] + s.alpha * r[0] - w2 * r[1]];
         (pos, vel, acc)
     }
 
@@ -798,33 +710,18 @@ impl Bodies {
     /// the solver's accumulated contact impulses of every sub-step, summed and divided by dt,
     /// i.e. the sub-step average. After an error the world is left unusable: every later call
     /// returns the same error.
-    pub fn step(
-        &mut self,
-        t: f64,
-        dt: f64,
-        substeps: usize,
-        loads: &[FluidLoad],
-    ) -> Result<(), BodyError> {
+    pub fn step(&mut self, t: f64, dt: f64, substeps: usize, loads: &[FluidLoad]) -> Result<(), BodyError> {
         if let Some((block, t)) = &self.failed {
-            return Err(BodyError::Quarantined {
-                block: block.clone(),
-                t: *t,
-            });
+            return Err(BodyError::Quarantined { block: block.clone(), t: *t });
         }
         if !(dt.is_finite() && dt > 0.0 && t.is_finite()) || substeps == 0 {
             return Err(BodyError::Invalid {
-                what: format!(
-                    "step needs finite t, dt > 0, substeps ≥ 1 (t = {t}, dt = {dt}, substeps = {substeps})"
-                ),
+                what: format!("step needs finite t, dt > 0, substeps ≥ 1 (t = {t}, dt = {dt}, substeps = {substeps})"),
             });
         }
         if loads.len() != self.blocks.len() {
             return Err(BodyError::Invalid {
-                what: format!(
-                    "{} fluid loads for {} blocks",
-                    loads.len(),
-                    self.blocks.len()
-                ),
+                what: format!("{} fluid loads for {} blocks", loads.len(), self.blocks.len()),
             });
         }
         for (b, l) in self.blocks.iter().zip(loads) {
@@ -843,10 +740,7 @@ impl Bodies {
             rb.reset_forces(true);
             rb.reset_torques(true);
             if let Motion::Dynamic = b.motion {
-                rb.add_force(
-                    Vector::new(l.pressure[0] + l.viscous[0], l.pressure[1] + l.viscous[1]),
-                    true,
-                );
+                rb.add_force(Vector::new(l.pressure[0] + l.viscous[0], l.pressure[1] + l.viscous[1]), true);
                 rb.add_torque(l.torque, true);
             }
         }
@@ -857,11 +751,7 @@ impl Bodies {
         let mut friction_imp = vec![Vector::ZERO; self.blocks.len()];
         for i in 0..substeps {
             // Hit t + dt exactly on the last sub-step so prescribed positions do not drift.
-            let t_next = if i + 1 == substeps {
-                t + dt
-            } else {
-                t + (i + 1) as f64 * h
-            };
+            let t_next = if i + 1 == substeps { t + dt } else { t + (i + 1) as f64 * h };
             for b in &self.blocks {
                 if let Motion::Prescribed { dir, law } = &b.motion {
                     let s = law.eval(t_next).0;
@@ -940,10 +830,7 @@ impl Bodies {
                 || !rb.angvel().is_finite();
             if bad {
                 self.failed = Some((b.name.clone(), t));
-                return Err(BodyError::Quarantined {
-                    block: b.name.clone(),
-                    t,
-                });
+                return Err(BodyError::Quarantined { block: b.name.clone(), t });
             }
         }
         Ok(())
@@ -1010,20 +897,10 @@ mod tests {
     /// Incline descending towards +x at angle θ, block (square of side b) resting on it.
     fn incline_scene(theta: f64, mu: f64, b: f64) -> (Vec<SolidDesc>, Vec<BlockDesc>) {
         let th = -theta;
-        let slab: Vec<Vec2> = rect(-5.0, -1.0, 5.0, 0.0)
-            .into_iter()
-            .map(|p| rot(p, th))
-            .collect();
-        let sq: Vec<Vec2> = rect(-b / 2.0, 0.0, b / 2.0, b)
-            .into_iter()
-            .map(|p| rot(p, th))
-            .collect();
+        let slab: Vec<Vec2> = rect(-5.0, -1.0, 5.0, 0.0).into_iter().map(|p| rot(p, th)).collect();
+        let sq: Vec<Vec2> = rect(-b / 2.0, 0.0, b / 2.0, b).into_iter().map(|p| rot(p, th)).collect();
         (
-            vec![SolidDesc {
-                name: "slope".into(),
-                parts: vec![slab],
-                friction: 1.0,
-            }],
+            vec![SolidDesc { name: "slope".into(), parts: vec![slab], friction: 1.0 }],
             vec![block("block", sq, 2.0, mu, true)],
         )
     }
@@ -1041,21 +918,11 @@ mod tests {
         // triangle about its centroid.
         let tri = vec![[1.0, 1.0], [2.0, 1.0], [1.0, 3.0]];
         let bodies = Bodies::new(&[], &[block("tri", tri, 3.7, 0.3, false)], [0.0, -G]).unwrap();
-        assert!(
-            (bodies.mass(0) - 3.7).abs() <= 1e-12 * 3.7,
-            "mass {}",
-            bodies.mass(0)
-        );
+        assert!((bodies.mass(0) - 3.7).abs() <= 1e-12 * 3.7, "mass {}", bodies.mass(0));
         let i_exp = 3.7 * (1.0 + 4.0) / 18.0;
         assert!((bodies.inertia(0) - i_exp).abs() < 1e-12);
-        let rb_i = bodies.rigid_bodies[bodies.blocks[0].handle]
-            .mass_properties()
-            .local_mprops
-            .principal_inertia();
-        assert!(
-            (rb_i - i_exp).abs() < 1e-12,
-            "rapier inertia {rb_i} vs {i_exp}"
-        );
+        let rb_i = bodies.rigid_bodies[bodies.blocks[0].handle].mass_properties().local_mprops.principal_inertia();
+        assert!((rb_i - i_exp).abs() < 1e-12, "rapier inertia {rb_i} vs {i_exp}");
         let (c, ang) = bodies.pose(0);
         assert!((c[0] - 4.0 / 3.0).abs() < 1e-14 && (c[1] - 5.0 / 3.0).abs() < 1e-14 && ang == 0.0);
     }
@@ -1105,11 +972,7 @@ mod tests {
         assert!((f_up - mu * m * G * theta.cos()).abs() < 1e-3 * m * G);
         for c in 0..2 {
             let sum = m * [0.0, -G][c] + l.contact_normal[c] + l.friction[c];
-            assert!(
-                (sum - m * s.acc[c]).abs() < 1e-6 * m * G,
-                "force balance {c}: {sum} vs {}",
-                m * s.acc[c]
-            );
+            assert!((sum - m * s.acc[c]).abs() < 1e-6 * m * G, "force balance {c}: {sum} vs {}", m * s.acc[c]);
         }
     }
 
@@ -1127,16 +990,8 @@ mod tests {
     }
 
     fn stopper_scene(lock: bool) -> Bodies {
-        let floor = SolidDesc {
-            name: "floor".into(),
-            parts: vec![rect(-2.0, -0.5, 3.0, 0.0)],
-            friction: 1.0,
-        };
-        let stop = SolidDesc {
-            name: "stopper".into(),
-            parts: vec![rect(0.6, 0.0, 0.7, 0.4)],
-            friction: 1.0,
-        };
+        let floor = SolidDesc { name: "floor".into(), parts: vec![rect(-2.0, -0.5, 3.0, 0.0)], friction: 1.0 };
+        let stop = SolidDesc { name: "stopper".into(), parts: vec![rect(0.6, 0.0, 0.7, 0.4)], friction: 1.0 };
         let blk = block("block", rect(0.0, 0.0, 0.2, 0.2), 2.0, 0.0, lock);
         let mut b = Bodies::new(&[floor, stop], &[blk], [0.0, -G]).unwrap();
         b.set_velocity(0, [3.0, 0.0], 0.0);
@@ -1187,32 +1042,14 @@ mod tests {
         // The landslide configuration: rotation free, triangle block on a 45° slope, stopper
         // perpendicular to the slope at its foot.
         let th = -45f64.to_radians();
-        let slab: Vec<Vec2> = rect(-3.0, -0.5, 3.0, 0.0)
-            .into_iter()
-            .map(|p| rot(p, th))
-            .collect();
-        let stop: Vec<Vec2> = rect(1.0, 0.0, 1.1, 0.3)
-            .into_iter()
-            .map(|p| rot(p, th))
-            .collect();
-        let tri: Vec<Vec2> = vec![[0.0, 0.0], [0.5, 0.0], [0.0, 0.25]]
-            .into_iter()
-            .map(|p| rot(p, th))
-            .collect();
+        let slab: Vec<Vec2> = rect(-3.0, -0.5, 3.0, 0.0).into_iter().map(|p| rot(p, th)).collect();
+        let stop: Vec<Vec2> = rect(1.0, 0.0, 1.1, 0.3).into_iter().map(|p| rot(p, th)).collect();
+        let tri: Vec<Vec2> = vec![[0.0, 0.0], [0.5, 0.0], [0.0, 0.25]].into_iter().map(|p| rot(p, th)).collect();
         let solids = vec![
-            SolidDesc {
-                name: "slope".into(),
-                parts: vec![slab],
-                friction: 1.0,
-            },
-            SolidDesc {
-                name: "stopper".into(),
-                parts: vec![stop],
-                friction: 1.0,
-            },
+            SolidDesc { name: "slope".into(), parts: vec![slab], friction: 1.0 },
+            SolidDesc { name: "stopper".into(), parts: vec![stop], friction: 1.0 },
         ];
-        let mut bodies =
-            Bodies::new(&solids, &[block("wedge", tri, 5.0, 0.1, false)], [0.0, -G]).unwrap();
+        let mut bodies = Bodies::new(&solids, &[block("wedge", tri, 5.0, 0.1, false)], [0.0, -G]).unwrap();
         let loads = [FluidLoad::default()];
         run(&mut bodies, 1.5, 1e-3, 4, &loads);
         let s = bodies.state(0);
@@ -1220,10 +1057,7 @@ mod tests {
         // Tip of the wedge, in the slope frame, must rest against the stopper face x = 1.
         let (tip, _, _) = bodies.point_kinematics(0, bodies.local_vertices(0)[1]);
         let tip_x = rot(tip, -th)[0];
-        eprintln!(
-            "45° slide into stopper: |v| end {speed:.2e}, angle {:.2e}, tip at slope x = {tip_x:.5}",
-            s.angle
-        );
+        eprintln!("45° slide into stopper: |v| end {speed:.2e}, angle {:.2e}, tip at slope x = {tip_x:.5}", s.angle);
         assert!(speed < 1e-2 && s.angle.abs() < 1e-2);
         // Without `hide_internal_edges` the tip ends 2.3 mm inside the stopper, still creeping.
         assert!((tip_x - 1.0).abs() < 2e-4);
@@ -1246,17 +1080,9 @@ mod tests {
 
     #[test]
     fn constant_fluid_load_gives_f_over_m() {
-        let mut bodies = Bodies::new(
-            &[],
-            &[block("free", rect(0.0, 0.0, 1.0, 0.5), 2.0, 0.3, false)],
-            [0.0, -G],
-        )
-        .unwrap();
-        let load = [FluidLoad {
-            pressure: [4.0, 0.0],
-            viscous: [1.0, 0.0],
-            torque: 0.0,
-        }];
+        let mut bodies =
+            Bodies::new(&[], &[block("free", rect(0.0, 0.0, 1.0, 0.5), 2.0, 0.3, false)], [0.0, -G]).unwrap();
+        let load = [FluidLoad { pressure: [4.0, 0.0], viscous: [1.0, 0.0], torque: 0.0 }];
         let dt = 1e-3;
         run(&mut bodies, 0.1, dt, 3, &load);
         let s = bodies.state(0);
@@ -1269,24 +1095,13 @@ mod tests {
         assert_eq!(l.viscous, [1.0, 0.0]);
         assert_eq!(l.contact_normal, [0.0, 0.0]);
         // Torque: α = T / I.
-        let mut bodies = Bodies::new(
-            &[],
-            &[block("spin", rect(0.0, 0.0, 1.0, 0.5), 2.0, 0.3, false)],
-            [0.0, 0.0],
-        )
-        .unwrap();
-        let load = [FluidLoad {
-            torque: 0.3,
-            ..Default::default()
-        }];
+        let mut bodies =
+            Bodies::new(&[], &[block("spin", rect(0.0, 0.0, 1.0, 0.5), 2.0, 0.3, false)], [0.0, 0.0]).unwrap();
+        let load = [FluidLoad { torque: 0.3, ..Default::default() }];
         run(&mut bodies, 0.01, dt, 2, &load);
         let s = bodies.state(0);
         let alpha = 0.3 / bodies.inertia(0);
-        assert!(
-            (s.alpha - alpha).abs() < 1e-9 * alpha,
-            "{} vs {alpha}",
-            s.alpha
-        );
+        assert!((s.alpha - alpha).abs() < 1e-9 * alpha, "{} vs {alpha}", s.alpha);
         // point kinematics: v = V + Ω × r
         let (p, vel, _) = bodies.point_kinematics(0, [0.5, 0.0]);
         let r = [p[0] - s.com[0], p[1] - s.com[1]];
@@ -1298,17 +1113,8 @@ mod tests {
     fn prescribed_ln_cosh() {
         let (a0, u_t) = (1.2, 2.5);
         let dir = [1.0 / 2f64.sqrt(), -1.0 / 2f64.sqrt()];
-        let mut blk = block(
-            "slide",
-            vec![[0.0, 1.0], [1.0, 0.0], [1.0, 1.0]],
-            10.0,
-            0.3,
-            true,
-        );
-        blk.motion = MotionDesc::Prescribed {
-            dir,
-            law: SlideLaw::LnCosh { a0, u_t, stop: 1e9 },
-        };
+        let mut blk = block("slide", vec![[0.0, 1.0], [1.0, 0.0], [1.0, 1.0]], 10.0, 0.3, true);
+        blk.motion = MotionDesc::Prescribed { dir, law: SlideLaw::LnCosh { a0, u_t, stop: 1e9 } };
         let mut bodies = Bodies::new(&[], &[blk], [0.0, -G]).unwrap();
         let c0 = bodies.state(0).com;
         let (s0, t0) = (u_t * u_t / a0, u_t / a0);
@@ -1317,10 +1123,7 @@ mod tests {
         let mut err_v = 0.0f64;
         for i in 0..3000 {
             // Force on a kinematic body must be ignored.
-            let load = [FluidLoad {
-                pressure: [1e3, 1e3],
-                ..Default::default()
-            }];
+            let load = [FluidLoad { pressure: [1e3, 1e3], ..Default::default() }];
             bodies.step(i as f64 * dt, dt, 3, &load).unwrap();
             let t = (i + 1) as f64 * dt;
             let s_exp = s0 * (t / t0).cosh().ln();
@@ -1329,9 +1132,7 @@ mod tests {
             let s = (st.com[0] - c0[0]) * dir[0] + (st.com[1] - c0[1]) * dir[1];
             let off = (st.com[0] - c0[0]) * dir[1] - (st.com[1] - c0[1]) * dir[0];
             err_s = err_s.max((s - s_exp).abs()).max(off.abs());
-            err_v = err_v
-                .max((st.vel[0] - v_exp * dir[0]).abs())
-                .max((st.vel[1] - v_exp * dir[1]).abs());
+            err_v = err_v.max((st.vel[0] - v_exp * dir[0]).abs()).max((st.vel[1] - v_exp * dir[1]).abs());
             assert_eq!(st.angle, 0.0);
         }
         eprintln!("LnCosh: max |s err| {err_s:.2e}, max |v err| {err_v:.2e}");
@@ -1339,10 +1140,7 @@ mod tests {
         // Stop: held at `stop`, velocity 0.
         let law = SlideLaw::LnCosh { a0, u_t, stop: 1.0 };
         assert_eq!(law.eval(100.0), (1.0, 0.0));
-        let table = SlideLaw::Table {
-            t: vec![0.0, 1.0, 2.0],
-            s: vec![0.0, 1.0, 1.5],
-        };
+        let table = SlideLaw::Table { t: vec![0.0, 1.0, 2.0], s: vec![0.0, 1.0, 1.5] };
         assert_eq!(table.eval(0.5), (0.5, 1.0));
         assert_eq!(table.eval(1.5), (1.25, 0.5));
         assert_eq!(table.eval(3.0), (1.5, 0.0));
@@ -1352,28 +1150,15 @@ mod tests {
     fn prescribed_block_pushes_dynamic_block() {
         // A kinematic pusher moving at constant speed along x pushes a free block on a
         // frictionless floor: the free block ends moving with it.
-        let floor = SolidDesc {
-            name: "floor".into(),
-            parts: vec![rect(-1.0, -0.5, 5.0, 0.0)],
-            friction: 0.0,
-        };
+        let floor = SolidDesc { name: "floor".into(), parts: vec![rect(-1.0, -0.5, 5.0, 0.0)], friction: 0.0 };
         let mut pusher = block("pusher", rect(0.0, 0.001, 0.2, 0.2), 1.0, 0.0, true);
-        pusher.motion = MotionDesc::Prescribed {
-            dir: [1.0, 0.0],
-            law: SlideLaw::Table {
-                t: vec![0.0, 10.0],
-                s: vec![0.0, 10.0],
-            },
-        };
+        pusher.motion =
+            MotionDesc::Prescribed { dir: [1.0, 0.0], law: SlideLaw::Table { t: vec![0.0, 10.0], s: vec![0.0, 10.0] } };
         let free = block("free", rect(0.3, 0.0, 0.5, 0.2), 1.0, 0.0, true);
         let mut bodies = Bodies::new(&[floor], &[pusher, free], [0.0, -G]).unwrap();
         run(&mut bodies, 0.5, 1e-3, 4, &[FluidLoad::default(); 2]);
         let s = bodies.state(1);
-        eprintln!(
-            "pushed block: v = {:?}, ledger {:?}",
-            s.vel,
-            bodies.ledger(1)
-        );
+        eprintln!("pushed block: v = {:?}, ledger {:?}", s.vel, bodies.ledger(1));
         assert!((s.vel[0] - 1.0).abs() < 0.05);
         assert!(bodies.state(1).com[0] > 0.4 + 0.25);
     }
@@ -1383,31 +1168,19 @@ mod tests {
         // Two blocks stacked on a floor exercise both sides of Rapier's pair ordering
         // (a block as collider 1 and as collider 2): the ledger must give the net contact
         // force m·g upwards on each block.
-        let floor = SolidDesc {
-            name: "floor".into(),
-            parts: vec![rect(-2.0, -0.5, 2.0, 0.0)],
-            friction: 1.0,
-        };
+        let floor = SolidDesc { name: "floor".into(), parts: vec![rect(-2.0, -0.5, 2.0, 0.0)], friction: 1.0 };
         let lower = block("lower", rect(0.0, 0.0, 0.4, 0.2), 3.0, 0.5, false);
         let upper = block("upper", rect(0.1, 0.2, 0.3, 0.3), 1.0, 0.5, false);
         let mut bodies = Bodies::new(&[floor], &[lower, upper], [0.0, -G]).unwrap();
         run(&mut bodies, 0.3, 1e-3, 4, &[FluidLoad::default(); 2]);
         for (k, m) in [(0, 3.0), (1, 1.0)] {
             let l = bodies.ledger(k);
-            eprintln!(
-                "stack {}: N = {:?}, F = {:?}",
-                bodies.name(k),
-                l.contact_normal,
-                l.friction
-            );
+            eprintln!("stack {}: N = {:?}, F = {:?}", bodies.name(k), l.contact_normal, l.friction);
             let acc = bodies.state(k).acc;
             // Still settling a little on the soft contacts: check the balance N − m·g = m·a and
             // that N is m·g to 0.1 %.
             assert!((l.contact_normal[1] - m * G - m * acc[1]).abs() < 1e-9 * m * G);
-            assert!(
-                (l.contact_normal[1] - m * G).abs() < 1e-3 * m * G
-                    && l.contact_normal[0].abs() < 1e-9
-            );
+            assert!((l.contact_normal[1] - m * G).abs() < 1e-3 * m * G && l.contact_normal[0].abs() < 1e-9);
             assert!(l.friction[0].abs() < 1e-9);
         }
     }
@@ -1415,50 +1188,26 @@ mod tests {
     #[test]
     fn fast_block_does_not_tunnel() {
         // 20 m/s with dt = 2 ms and one sub-step: 4 cm per step against a 1 cm stopper.
-        let floor = SolidDesc {
-            name: "floor".into(),
-            parts: vec![rect(-2.0, -0.5, 3.0, 0.0)],
-            friction: 1.0,
-        };
-        let stop = SolidDesc {
-            name: "stopper".into(),
-            parts: vec![rect(0.6, 0.0, 0.61, 0.4)],
-            friction: 1.0,
-        };
-        let mut bodies = Bodies::new(
-            &[floor, stop],
-            &[block("b", rect(0.0, 0.0, 0.2, 0.2), 2.0, 0.0, true)],
-            [0.0, -G],
-        )
-        .unwrap();
+        let floor = SolidDesc { name: "floor".into(), parts: vec![rect(-2.0, -0.5, 3.0, 0.0)], friction: 1.0 };
+        let stop = SolidDesc { name: "stopper".into(), parts: vec![rect(0.6, 0.0, 0.61, 0.4)], friction: 1.0 };
+        let mut bodies =
+            Bodies::new(&[floor, stop], &[block("b", rect(0.0, 0.0, 0.2, 0.2), 2.0, 0.0, true)], [0.0, -G]).unwrap();
         bodies.set_velocity(0, [20.0, 0.0], 0.0);
         run(&mut bodies, 0.2, 2e-3, 1, &[FluidLoad::default()]);
         let s = bodies.state(0);
-        eprintln!(
-            "fast block: right face at {:.5}, v = {:?}",
-            s.com[0] + 0.1,
-            s.vel
-        );
+        eprintln!("fast block: right face at {:.5}, v = {:?}", s.com[0] + 0.1, s.vel);
         assert!(s.com[0] + 0.1 < 0.6 + 5e-3 && s.vel[0].abs() < 1e-2);
     }
 
     #[test]
     fn non_finite_state_is_quarantined() {
-        let mut bodies = Bodies::new(
-            &[],
-            &[block("b", rect(0.0, 0.0, 1.0, 1.0), 1.0, 0.2, false)],
-            [0.0, -G],
-        )
-        .unwrap();
+        let mut bodies = Bodies::new(&[], &[block("b", rect(0.0, 0.0, 1.0, 1.0), 1.0, 0.2, false)], [0.0, -G]).unwrap();
         bodies.set_velocity(0, [f64::NAN, 0.0], 0.0);
         match bodies.step(0.5, 1e-3, 2, &[FluidLoad::default()]) {
             Err(BodyError::Quarantined { block, t }) => assert!(block == "b" && t > 0.5),
             other => panic!("expected Quarantined, got {other:?}"),
         }
-        assert!(matches!(
-            bodies.step(0.501, 1e-3, 2, &[FluidLoad::default()]),
-            Err(BodyError::Quarantined { .. })
-        ));
+        assert!(matches!(bodies.step(0.501, 1e-3, 2, &[FluidLoad::default()]), Err(BodyError::Quarantined { .. })));
     }
 
     #[test]
@@ -1466,17 +1215,7 @@ mod tests {
         let go = || {
             let (solids, blocks) = incline_scene(30f64.to_radians(), 0.2, 0.2);
             let mut b = Bodies::new(&solids, &blocks, [0.0, -G]).unwrap();
-            run(
-                &mut b,
-                0.2,
-                1e-3,
-                4,
-                &[FluidLoad {
-                    pressure: [0.3, 0.1],
-                    viscous: [0.0, 0.01],
-                    torque: 0.0,
-                }],
-            );
+            run(&mut b, 0.2, 1e-3, 4, &[FluidLoad { pressure: [0.3, 0.1], viscous: [0.0, 0.01], torque: 0.0 }]);
             (b.state(0).com, b.state(0).vel, b.ledger(0).friction)
         };
         assert_eq!(go(), go());
@@ -1485,11 +1224,7 @@ mod tests {
     #[test]
     fn bad_input() {
         let sq = rect(0.0, 0.0, 1.0, 1.0);
-        match Bodies::new(
-            &[],
-            &[block("neg", sq.clone(), -1.0, 0.2, false)],
-            [0.0, -G],
-        ) {
+        match Bodies::new(&[], &[block("neg", sq.clone(), -1.0, 0.2, false)], [0.0, -G]) {
             Err(BodyError::Invalid { what }) => {
                 assert!(what.contains("neg") && what.contains("mass"))
             }
@@ -1507,46 +1242,24 @@ mod tests {
             Err(BodyError::Invalid { .. })
         ));
         // Overlap by 1 cm.
-        let floor = SolidDesc {
-            name: "floor".into(),
-            parts: vec![rect(-2.0, -1.0, 2.0, 0.0)],
-            friction: 1.0,
-        };
+        let floor = SolidDesc { name: "floor".into(), parts: vec![rect(-2.0, -1.0, 2.0, 0.0)], friction: 1.0 };
         match Bodies::new(
             std::slice::from_ref(&floor),
             &[block("sunk", rect(0.0, -0.01, 0.2, 0.19), 1.0, 0.2, false)],
             [0.0, -G],
         ) {
-            Err(BodyError::Overlap {
-                block,
-                solid,
-                depth,
-            }) => {
+            Err(BodyError::Overlap { block, solid, depth }) => {
                 assert_eq!((block.as_str(), solid.as_str()), ("sunk", "floor"));
                 assert!((depth - 0.01).abs() < 1e-9, "depth {depth}");
             }
             other => panic!("expected Overlap, got {:?}", other.err()),
         }
         // Touching within the tolerance is fine.
-        assert!(Bodies::new(
-            &[floor],
-            &[block("ok", rect(0.0, -1e-6, 0.2, 0.2), 1.0, 0.2, false)],
-            [0.0, -G]
-        )
-        .is_ok());
+        assert!(Bodies::new(&[floor], &[block("ok", rect(0.0, -1e-6, 0.2, 0.2), 1.0, 0.2, false)], [0.0, -G]).is_ok());
         // Loads of the wrong length, non-finite loads.
         let mut b = Bodies::new(&[], &[block("b", sq, 1.0, 0.2, false)], [0.0, -G]).unwrap();
-        assert!(matches!(
-            b.step(0.0, 1e-3, 2, &[]),
-            Err(BodyError::Invalid { .. })
-        ));
-        let nan = [FluidLoad {
-            pressure: [f64::NAN, 0.0],
-            ..Default::default()
-        }];
-        assert!(matches!(
-            b.step(0.0, 1e-3, 2, &nan),
-            Err(BodyError::Invalid { .. })
-        ));
+        assert!(matches!(b.step(0.0, 1e-3, 2, &[]), Err(BodyError::Invalid { .. })));
+        let nan = [FluidLoad { pressure: [f64::NAN, 0.0], ..Default::default() }];
+        assert!(matches!(b.step(0.0, 1e-3, 2, &nan), Err(BodyError::Invalid { .. })));
     }
 }

@@ -28,16 +28,10 @@ pub struct Spacing {
 
 impl Spacing {
     pub fn new(min_dist: f64) -> Self {
-        Spacing {
-            cells: HashMap::new(),
-            min_dist,
-        }
+        Spacing { cells: HashMap::new(), min_dist }
     }
     fn key(&self, p: [f64; 2]) -> (i64, i64) {
-        (
-            (p[0] / self.min_dist).floor() as i64,
-            (p[1] / self.min_dist).floor() as i64,
-        )
+        ((p[0] / self.min_dist).floor() as i64, (p[1] / self.min_dist).floor() as i64)
     }
     /// Accepts `p` (and remembers it) unless an accepted point lies within `min_dist`.
     pub fn try_insert(&mut self, p: [f64; 2]) -> bool {
@@ -46,9 +40,7 @@ impl Spacing {
         for dy in -1..=1 {
             for dx in -1..=1 {
                 if let Some(v) = self.cells.get(&(cx + dx, cy + dy)) {
-                    if v.iter()
-                        .any(|q| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) < d2)
-                    {
+                    if v.iter().any(|q| (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) < d2) {
                         return false;
                     }
                 }
@@ -83,16 +75,9 @@ pub fn sample_walls(
             let depth = (k as f64 + 0.5) * dx;
             for m in -ext..nseg + ext {
                 let s = (m as f64 + 0.5) * ds;
-                let p = [
-                    e.a[0] + s * t[0] - depth * e.n[0],
-                    e.a[1] + s * t[1] - depth * e.n[1],
-                ];
+                let p = [e.a[0] + s * t[0] - depth * e.n[0], e.a[1] + s * t[1] - depth * e.n[1]];
                 if inside(p) && spacing.try_insert(p) {
-                    out.push(WallSample {
-                        pos: p,
-                        normal: e.n,
-                        depth,
-                    });
+                    out.push(WallSample { pos: p, normal: e.n, depth });
                 }
             }
         }
@@ -113,10 +98,7 @@ pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec
                 let xs = points.iter().map(|p| p.0);
                 let ys = points.iter().map(|p| p.1);
                 (
-                    (
-                        xs.clone().fold(f64::MAX, f64::min),
-                        ys.clone().fold(f64::MAX, f64::min),
-                    ),
+                    (xs.clone().fold(f64::MAX, f64::min), ys.clone().fold(f64::MAX, f64::min)),
                     (xs.fold(f64::MIN, f64::max), ys.fold(f64::MIN, f64::max)),
                     Some(points.iter().map(|p| [p.0, p.1]).collect()),
                 )
@@ -150,31 +132,19 @@ mod tests {
     #[test]
     fn tank_walls_have_layers_and_no_duplicates() {
         let dx = 0.1;
-        let g = solid_geometry(
-            &Shape::Polyline {
-                points: vec![(0.0, 1.0), (0.0, 0.0), (1.0, 0.0), (1.0, 1.0)],
-            },
-            3.0 * dx,
-        );
+        let g =
+            solid_geometry(&Shape::Polyline { points: vec![(0.0, 1.0), (0.0, 0.0), (1.0, 0.0), (1.0, 1.0)] }, 3.0 * dx);
         let mut sp = Spacing::new(0.5 * dx);
         let w = sample_walls(&g.edges, |p| g.contains(p, 0.0), dx, 3, &mut sp);
         // 3 walls of 10 particles × 3 layers, plus the two 3×3 corner blocks.
         assert_eq!(w.len(), 3 * 10 * 3 + 2 * 9, "{}", w.len());
         for a in 0..w.len() {
             for b in a + 1..w.len() {
-                let d = ((w[a].pos[0] - w[b].pos[0]).powi(2) + (w[a].pos[1] - w[b].pos[1]).powi(2))
-                    .sqrt();
+                let d = ((w[a].pos[0] - w[b].pos[0]).powi(2) + (w[a].pos[1] - w[b].pos[1]).powi(2)).sqrt();
                 assert!(d > 0.49 * dx);
             }
         }
-        let f = fill_fluid(
-            &[Region::Rectangle {
-                min: (0.0, 0.0),
-                max: (1.0, 0.5),
-            }],
-            dx,
-            &[&g],
-        );
+        let f = fill_fluid(&[Region::Rectangle { min: (0.0, 0.0), max: (1.0, 0.5) }], dx, &[&g]);
         assert_eq!(f.len(), 50);
     }
 }

@@ -8,11 +8,7 @@ use slidewave::sim::{self, RunOptions};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(
-    name = "slidewave",
-    version,
-    about = "ISPH simulator of landslide-generated water waves"
-)]
+#[command(name = "slidewave", version, about = "ISPH simulator of landslide-generated water waves")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -99,13 +95,7 @@ pub fn main() -> anyhow::Result<i32> {
         Cmd::Run { s, out, quiet } => {
             let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
             let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
-            let summary = sim::run(
-                &loaded,
-                &RunOptions {
-                    out_dir: out_dir.clone(),
-                    quiet,
-                },
-            )?;
+            let summary = sim::run(&loaded, &RunOptions { out_dir: out_dir.clone(), quiet })?;
             if !quiet {
                 println!("wrote {}", out_dir.display());
             }
@@ -113,8 +103,7 @@ pub fn main() -> anyhow::Result<i32> {
         }
         Cmd::Check { s } => {
             let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
-            let b =
-                sim::build(&loaded).with_context(|| format!("building {}", s.scene.display()))?;
+            let b = sim::build(&loaded).with_context(|| format!("building {}", s.scene.display()))?;
             let sc = &loaded.scene;
             println!(
                 "{}: ok · scheme {:?} · dx {} m · h {} m · {} fluid, {} wall, {} body particles · end time {} s",
@@ -162,12 +151,7 @@ pub fn main() -> anyhow::Result<i32> {
                     sim_time_column: None,
                 })
                 .collect();
-            let opts = CompareOptions {
-                time_scale,
-                value_scale,
-                time_shift,
-                fit_lag,
-            };
+            let opts = CompareOptions { time_scale, value_scale, time_shift, fit_lag };
             let entries = run_compare(&run_dir, &reqs, &opts)?;
             print!("{}", format_table(&entries));
             println!("wrote {}", run_dir.join("compare.json").display());

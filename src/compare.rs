@@ -150,13 +150,8 @@ impl RawTable {
         if let Some(i) = self.header.iter().position(|h| h == name_t) {
             return Ok(i);
         }
-        let ci: Vec<usize> = self
-            .header
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| h.eq_ignore_ascii_case(name_t))
-            .map(|(i, _)| i)
-            .collect();
+        let ci: Vec<usize> =
+            self.header.iter().enumerate().filter(|(_, h)| h.eq_ignore_ascii_case(name_t)).map(|(i, _)| i).collect();
         if ci.len() == 1 {
             return Ok(ci[0]);
         }
@@ -190,10 +185,7 @@ impl RawTable {
     /// Like [`numeric_column`](Self::numeric_column) but unparsable fields become NaN
     /// (for plotting, where a partial figure beats no figure).
     pub fn numeric_column_lossy(&self, idx: usize) -> Vec<f64> {
-        self.rows
-            .iter()
-            .map(|(_, row)| parse_value(self.field(row, idx)).unwrap_or(f64::NAN))
-            .collect()
+        self.rows.iter().map(|(_, row)| parse_value(self.field(row, idx)).unwrap_or(f64::NAN)).collect()
     }
 }
 
@@ -213,16 +205,9 @@ pub(crate) fn read_table(path: &Path) -> Result<RawTable, CompareError> {
     let text = match fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == io::ErrorKind::NotFound => {
-            return Err(CompareError::MissingFile {
-                path: path.to_path_buf(),
-            })
+            return Err(CompareError::MissingFile { path: path.to_path_buf() })
         }
-        Err(e) => {
-            return Err(CompareError::Io {
-                path: path.to_path_buf(),
-                source: e,
-            })
-        }
+        Err(e) => return Err(CompareError::Io { path: path.to_path_buf(), source: e }),
     };
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
 
@@ -255,11 +240,7 @@ pub(crate) fn read_table(path: &Path) -> Result<RawTable, CompareError> {
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map(|p| orig_line(p.line())).unwrap_or(0);
-            CompareError::Csv {
-                path: path.to_path_buf(),
-                line,
-                source: e,
-            }
+            CompareError::Csv { path: path.to_path_buf(), line, source: e }
         })?;
         let line = rec.position().map(|p| orig_line(p.line())).unwrap_or(0);
         let fields: Vec<String> = rec.iter().map(|f| f.trim().to_string()).collect();
@@ -269,14 +250,8 @@ pub(crate) fn read_table(path: &Path) -> Result<RawTable, CompareError> {
             rows.push((line, fields));
         }
     }
-    let header = header.ok_or_else(|| CompareError::NoHeader {
-        path: path.to_path_buf(),
-    })?;
-    Ok(RawTable {
-        path: path.to_path_buf(),
-        header,
-        rows,
-    })
+    let header = header.ok_or_else(|| CompareError::NoHeader { path: path.to_path_buf() })?;
+    Ok(RawTable { path: path.to_path_buf(), header, rows })
 }
 
 /// Read one series from a CSV file with a header row.
@@ -287,11 +262,7 @@ pub(crate) fn read_table(path: &Path) -> Result<RawTable, CompareError> {
 /// Lines starting with `#` are comments (before or after the header), empty
 /// fields become `NaN`, whitespace around fields is ignored. Column names are
 /// matched exactly, or case-insensitively when that is unambiguous.
-pub fn read_series(
-    path: &Path,
-    time_col: Option<&str>,
-    value_col: &str,
-) -> Result<Series, CompareError> {
+pub fn read_series(path: &Path, time_col: Option<&str>, value_col: &str) -> Result<Series, CompareError> {
     let table = read_table(path)?;
     let ti = match time_col {
         Some(c) => table.column_index(c)?,
@@ -299,10 +270,7 @@ pub fn read_series(
     };
     let vi = table.column_index(value_col)?;
     if table.rows.len() < 2 {
-        return Err(CompareError::TooFewRows {
-            path: path.to_path_buf(),
-            rows: table.rows.len(),
-        });
+        return Err(CompareError::TooFewRows { path: path.to_path_buf(), rows: table.rows.len() });
     }
     let t = table.numeric_column(ti)?;
     // A time-less sample cannot be placed on the axis: treat it as a parse error
@@ -348,28 +316,13 @@ pub struct Stats {
 /// (same length, paired by index). Pairs where either value is not finite are
 /// skipped. With no usable pair every statistic is `NaN` and `n` is 0.
 pub fn stats(obs: &[f64], sim: &[f64]) -> Stats {
-    assert_eq!(
-        obs.len(),
-        sim.len(),
-        "stats: obs and sim must have the same length"
-    );
-    let pairs: Vec<(f64, f64)> = obs
-        .iter()
-        .zip(sim)
-        .filter(|(o, s)| o.is_finite() && s.is_finite())
-        .map(|(&o, &s)| (o, s))
-        .collect();
+    assert_eq!(obs.len(), sim.len(), "stats: obs and sim must have the same length");
+    let pairs: Vec<(f64, f64)> =
+        obs.iter().zip(sim).filter(|(o, s)| o.is_finite() && s.is_finite()).map(|(&o, &s)| (o, s)).collect();
     let n = pairs.len();
     if n == 0 {
         let nan = f64::NAN;
-        return Stats {
-            n,
-            r: nan,
-            mae: nan,
-            rmse: nan,
-            nse: nan,
-            nrmse: nan,
-        };
+        return Stats { n, r: nan, mae: nan, rmse: nan, nse: nan, nrmse: nan };
     }
     let nf = n as f64;
     // Two-pass sums: the measured signals are small oscillations around a
@@ -390,22 +343,11 @@ pub fn stats(obs: &[f64], sim: &[f64]) -> Stats {
         omax = omax.max(o);
     }
     let rmse = (sse / nf).sqrt();
-    let r = if soo > 0.0 && sss > 0.0 {
-        sos / (soo * sss).sqrt()
-    } else {
-        f64::NAN
-    };
+    let r = if soo > 0.0 && sss > 0.0 { sos / (soo * sss).sqrt() } else { f64::NAN };
     let nse = if soo > 0.0 { 1.0 - sse / soo } else { f64::NAN };
     let range = omax - omin;
     let nrmse = if range > 0.0 { rmse / range } else { f64::NAN };
-    Stats {
-        n,
-        r,
-        mae: sae / nf,
-        rmse,
-        nse,
-        nrmse,
-    }
+    Stats { n, r, mae: sae / nf, rmse, nse, nrmse }
 }
 
 // ---------------------------------------------------------------------------
@@ -426,12 +368,7 @@ pub fn interpolate_onto(sim: &Series, t: f64) -> Option<f64> {
     // First index with ts[k] >= t; exists because t <= ts[n-1].
     let k = ts[..n].partition_point(|&x| x < t);
     if ts[k] == t {
-        return ts[k..n]
-            .iter()
-            .zip(&sim.v[k..n])
-            .take_while(|(&x, _)| x == t)
-            .map(|(_, &v)| v)
-            .find(|v| v.is_finite());
+        return ts[k..n].iter().zip(&sim.v[k..n]).take_while(|(&x, _)| x == t).map(|(_, &v)| v).find(|v| v.is_finite());
     }
     // Here k >= 1 and ts[k-1] < t < ts[k], so the denominator is positive.
     let (t0, t1, v0, v1) = (ts[k - 1], ts[k], sim.v[k - 1], sim.v[k]);
@@ -461,12 +398,7 @@ pub struct CompareOptions {
 
 impl Default for CompareOptions {
     fn default() -> Self {
-        CompareOptions {
-            time_scale: 1.0,
-            value_scale: 1.0,
-            time_shift: 0.0,
-            fit_lag: false,
-        }
+        CompareOptions { time_scale: 1.0, value_scale: 1.0, time_shift: 0.0, fit_lag: false }
     }
 }
 
@@ -511,16 +443,11 @@ fn transform(sim: &Series, opts: &CompareOptions) -> Result<Series, CompareError
     if !pts.windows(2).all(|w| w[0].0 <= w[1].0) {
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    Ok(Series {
-        t: pts.iter().map(|p| p.0).collect(),
-        v: pts.iter().map(|p| p.1).collect(),
-    })
+    Ok(Series { t: pts.iter().map(|p| p.0).collect(), v: pts.iter().map(|p| p.1).collect() })
 }
 
 fn finite_range(xs: &[f64]) -> (f64, f64) {
-    xs.iter()
-        .filter(|x| x.is_finite())
-        .fold((f64::NAN, f64::NAN), |(lo, hi), &x| (x.min(lo), x.max(hi)))
+    xs.iter().filter(|x| x.is_finite()).fold((f64::NAN, f64::NAN), |(lo, hi), &x| (x.min(lo), x.max(hi)))
 }
 
 /// Statistics of the (transformed) simulated series shifted by `lag`
@@ -619,11 +546,7 @@ fn fit_lag(obs: &Series, sim: &Series, n0: usize) -> (f64, Stats) {
 ///
 /// Errors with [`CompareError::NoOverlap`] when fewer than two points with finite
 /// values on both sides overlap.
-pub fn compare(
-    obs: &Series,
-    sim: &Series,
-    opts: &CompareOptions,
-) -> Result<Comparison, CompareError> {
+pub fn compare(obs: &Series, sim: &Series, opts: &CompareOptions) -> Result<Comparison, CompareError> {
     let simt = transform(sim, opts)?;
     let mut obs_t = Vec::new();
     let mut obs_v = Vec::new();
@@ -645,18 +568,8 @@ pub fn compare(
             sim_range: finite_range(&simt.t),
         });
     }
-    let lagged = if opts.fit_lag {
-        Some(fit_lag(obs, &simt, st.n))
-    } else {
-        None
-    };
-    Ok(Comparison {
-        stats: st,
-        lagged,
-        obs_t,
-        obs_v,
-        sim_at_obs,
-    })
+    let lagged = if opts.fit_lag { Some(fit_lag(obs, &simt, st.n)) } else { None };
+    Ok(Comparison { stats: st, lagged, obs_t, obs_v, sim_at_obs })
 }
 
 // ---------------------------------------------------------------------------
@@ -729,13 +642,7 @@ pub struct CompareEntry {
 pub(crate) fn sanitize(name: &str) -> String {
     let s: String = name
         .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
-                c
-            } else {
-                '_'
-            }
-        })
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' })
         .collect();
     if s.is_empty() {
         "_".to_string()
@@ -764,15 +671,8 @@ pub fn run_compare(
         let sim = read_series(&sim_path, req.sim_time_column.as_deref(), &req.sim_column)?;
         let cmp = compare(&obs, &sim, opts)?;
 
-        fs::create_dir_all(&plots_dir).map_err(|e| CompareError::Io {
-            path: plots_dir.clone(),
-            source: e,
-        })?;
-        let stem = plots_dir.join(format!(
-            "compare_{}_vs_{}",
-            sanitize(&req.sim_column),
-            sanitize(&req.column)
-        ));
+        fs::create_dir_all(&plots_dir).map_err(|e| CompareError::Io { path: plots_dir.clone(), source: e })?;
+        let stem = plots_dir.join(format!("compare_{}_vs_{}", sanitize(&req.sim_column), sanitize(&req.column)));
         let plots = plot_comparison(&stem, req, &obs, &sim, opts, &cmp)?;
 
         entries.push(CompareEntry {
@@ -789,10 +689,7 @@ pub fn run_compare(
     }
     let json_path = run_dir.join("compare.json");
     let json = serde_json::to_string_pretty(&entries)?;
-    fs::write(&json_path, json + "\n").map_err(|e| CompareError::Io {
-        path: json_path.clone(),
-        source: e,
-    })?;
+    fs::write(&json_path, json + "\n").map_err(|e| CompareError::Io { path: json_path.clone(), source: e })?;
     Ok(entries)
 }
 
@@ -807,18 +704,8 @@ fn plot_comparison(
     use crate::plot::{line_plot, Line};
     let simt = transform(sim, opts)?;
     let mut lines = vec![
-        Line {
-            label: format!("measured: {}", req.column),
-            t: obs.t.clone(),
-            v: obs.v.clone(),
-            points: true,
-        },
-        Line {
-            label: format!("simulated: {}", req.sim_column),
-            t: simt.t.clone(),
-            v: simt.v.clone(),
-            points: false,
-        },
+        Line { label: format!("measured: {}", req.column), t: obs.t.clone(), v: obs.v.clone(), points: true },
+        Line { label: format!("simulated: {}", req.sim_column), t: simt.t.clone(), v: simt.v.clone(), points: false },
     ];
     if let Some((lag, _)) = cmp.lagged {
         lines.push(Line {
@@ -829,16 +716,10 @@ fn plot_comparison(
         });
     }
     let s = &cmp.stats;
-    let title = format!(
-        "{} vs {}: r = {:.3}, NSE = {:.3}, RMSE = {:.3e}",
-        req.sim_column, req.column, s.r, s.nse, s.rmse
-    );
+    let title =
+        format!("{} vs {}: r = {:.3}, NSE = {:.3}, RMSE = {:.3e}", req.sim_column, req.column, s.r, s.nse, s.rmse);
     let xlabel = if opts.time_scale != 1.0 || opts.time_shift != 0.0 {
-        format!(
-            "time (t·{} + {})",
-            fmt_num(opts.time_scale),
-            fmt_num(opts.time_shift)
-        )
+        format!("time (t·{} + {})", fmt_num(opts.time_scale), fmt_num(opts.time_shift))
     } else {
         "time t".to_string()
     };
@@ -847,10 +728,8 @@ fn plot_comparison(
     } else {
         req.column.clone()
     };
-    line_plot(stem, &title, &xlabel, &ylabel, &lines).map_err(|e| CompareError::Plot {
-        path: stem.to_path_buf(),
-        message: format!("{e:#}"),
-    })?;
+    line_plot(stem, &title, &xlabel, &ylabel, &lines)
+        .map_err(|e| CompareError::Plot { path: stem.to_path_buf(), message: format!("{e:#}") })?;
     let mut png = stem.as_os_str().to_owned();
     png.push(".png");
     let mut svg = stem.as_os_str().to_owned();
@@ -881,16 +760,8 @@ impl fmt::Display for Num {
 /// A plain-text table of the comparison results, one row per entry (plus a
 /// "lagged" row per entry when a lag was fitted), for printing to a terminal.
 pub fn format_table(entries: &[CompareEntry]) -> String {
-    let names: Vec<String> = entries
-        .iter()
-        .map(|e| format!("{} vs {}", e.sim_column, e.column))
-        .collect();
-    let wname = names
-        .iter()
-        .map(|s| s.chars().count())
-        .max()
-        .unwrap_or(0)
-        .max(6);
+    let names: Vec<String> = entries.iter().map(|e| format!("{} vs {}", e.sim_column, e.column)).collect();
+    let wname = names.iter().map(|s| s.chars().count()).max().unwrap_or(0).max(6);
     let any_lag = entries.iter().any(|e| e.lag.is_some());
     let mut out = format!(
         "{:<wname$}  {:>6}  {:>10}  {:>10}  {:>10}  {:>10}  {:>10}",
@@ -932,8 +803,7 @@ mod tests {
     use super::*;
 
     fn tmpdir(name: &str) -> PathBuf {
-        let d =
-            std::env::temp_dir().join(format!("slidewave_compare_{}_{}", name, std::process::id()));
+        let d = std::env::temp_dir().join(format!("slidewave_compare_{}_{}", name, std::process::id()));
         let _ = fs::remove_dir_all(&d);
         fs::create_dir_all(&d).unwrap();
         d
@@ -975,10 +845,7 @@ mod tests {
     fn identical_series_perfect() {
         let t: Vec<f64> = (0..50).map(|i| i as f64 * 0.1).collect();
         let v: Vec<f64> = t.iter().map(|t| (t * 1.7).sin() + 0.2 * t).collect();
-        let s = Series {
-            t: t.clone(),
-            v: v.clone(),
-        };
+        let s = Series { t: t.clone(), v: v.clone() };
         let c = compare(&s, &s, &CompareOptions::default()).unwrap();
         assert_eq!(c.stats.n, 50);
         assert!(close(c.stats.r, 1.0));
@@ -992,10 +859,7 @@ mod tests {
 
     #[test]
     fn interpolation_hand_calc() {
-        let s = Series {
-            t: vec![0.0, 1.0, 3.0],
-            v: vec![0.0, 2.0, -2.0],
-        };
+        let s = Series { t: vec![0.0, 1.0, 3.0], v: vec![0.0, 2.0, -2.0] };
         assert_eq!(interpolate_onto(&s, 0.0), Some(0.0));
         assert_eq!(interpolate_onto(&s, 0.25), Some(0.5));
         assert_eq!(interpolate_onto(&s, 1.0), Some(2.0));
@@ -1005,10 +869,7 @@ mod tests {
         assert_eq!(interpolate_onto(&s, 3.0001), None);
         assert_eq!(interpolate_onto(&s, -1e-9), None);
         assert_eq!(interpolate_onto(&s, f64::NAN), None);
-        let g = Series {
-            t: vec![0.0, 1.0, 2.0, 2.0, 3.0],
-            v: vec![0.0, f64::NAN, 5.0, 6.0, 7.0],
-        };
+        let g = Series { t: vec![0.0, 1.0, 2.0, 2.0, 3.0], v: vec![0.0, f64::NAN, 5.0, 6.0, 7.0] };
         assert_eq!(interpolate_onto(&g, 0.5), None);
         assert_eq!(interpolate_onto(&g, 1.5), None);
         assert_eq!(interpolate_onto(&g, 0.0), Some(0.0));
@@ -1019,28 +880,14 @@ mod tests {
     #[test]
     fn transform_applied() {
         // sim in "seconds" and value half-size; scale onto obs.
-        let obs = Series {
-            t: vec![0.0, 2.0, 4.0, 6.0],
-            v: vec![0.0, 2.0, 4.0, 6.0],
-        };
-        let sim = Series {
-            t: vec![-1.0, 0.0, 1.0, 2.0, 3.0],
-            v: vec![-1.0, 0.0, 1.0, 2.0, 3.0],
-        };
-        let opts = CompareOptions {
-            time_scale: 2.0,
-            value_scale: 2.0,
-            time_shift: 0.0,
-            fit_lag: false,
-        };
+        let obs = Series { t: vec![0.0, 2.0, 4.0, 6.0], v: vec![0.0, 2.0, 4.0, 6.0] };
+        let sim = Series { t: vec![-1.0, 0.0, 1.0, 2.0, 3.0], v: vec![-1.0, 0.0, 1.0, 2.0, 3.0] };
+        let opts = CompareOptions { time_scale: 2.0, value_scale: 2.0, time_shift: 0.0, fit_lag: false };
         let c = compare(&obs, &sim, &opts).unwrap();
         assert_eq!(c.stats.n, 4);
         assert_eq!(c.stats.rmse, 0.0);
         // shift pushes the sim beyond the last obs point: that point is dropped
-        let opts = CompareOptions {
-            time_shift: -1.0,
-            ..opts
-        };
+        let opts = CompareOptions { time_shift: -1.0, ..opts };
         let c = compare(&obs, &sim, &opts).unwrap();
         assert_eq!(c.obs_t, vec![0.0, 2.0, 4.0]);
         // t' = 2t - 1: obs t = 0 ↔ sim t = 0.5 → v = 0.5 → v' = 1
@@ -1051,45 +898,23 @@ mod tests {
     fn fit_lag_recovers_shift() {
         // A wave packet (non-periodic, so the best lag is unique), measured on a
         // 0.01 grid; the simulation arrives 0.3 early on a different 0.007 grid.
-        let f = |t: f64| {
-            (-((t - 5.0) / 1.5).powi(2)).exp() * (2.0 * std::f64::consts::PI * t / 1.3).sin()
-        };
+        let f = |t: f64| (-((t - 5.0) / 1.5).powi(2)).exp() * (2.0 * std::f64::consts::PI * t / 1.3).sin();
         let shift = 0.3;
         let ot: Vec<f64> = (0..=1000).map(|i| i as f64 * 0.01).collect();
-        let obs = Series {
-            v: ot.iter().map(|&t| f(t)).collect(),
-            t: ot,
-        };
+        let obs = Series { v: ot.iter().map(|&t| f(t)).collect(), t: ot };
         let st: Vec<f64> = (0..=1500).map(|i| i as f64 * 0.007 - 0.5).collect();
-        let sim = Series {
-            v: st.iter().map(|&t| f(t + shift)).collect(),
-            t: st,
-        };
-        let opts = CompareOptions {
-            fit_lag: true,
-            ..Default::default()
-        };
+        let sim = Series { v: st.iter().map(|&t| f(t + shift)).collect(), t: st };
+        let opts = CompareOptions { fit_lag: true, ..Default::default() };
         let c = compare(&obs, &sim, &opts).unwrap();
         let (lag, ls) = c.lagged.unwrap();
         assert!((lag - shift).abs() < 1e-3, "lag = {lag}");
-        assert!(
-            ls.rmse < c.stats.rmse * 0.05,
-            "lagged {} vs {}",
-            ls.rmse,
-            c.stats.rmse
-        );
+        assert!(ls.rmse < c.stats.rmse * 0.05, "lagged {} vs {}", ls.rmse, c.stats.rmse);
         assert!(ls.nse > 0.999);
         // And a plain sine, shifted.
         let ot: Vec<f64> = (0..=2000).map(|i| i as f64 * 0.005).collect();
         let g = |t: f64| (2.0 * std::f64::consts::PI * t / 7.0).sin();
-        let obs = Series {
-            v: ot.iter().map(|&t| g(t)).collect(),
-            t: ot.clone(),
-        };
-        let sim = Series {
-            v: ot.iter().map(|&t| g(t - 0.42)).collect(),
-            t: ot,
-        };
+        let obs = Series { v: ot.iter().map(|&t| g(t)).collect(), t: ot.clone() };
+        let sim = Series { v: ot.iter().map(|&t| g(t - 0.42)).collect(), t: ot };
         let (lag, _) = compare(&obs, &sim, &opts).unwrap().lagged.unwrap();
         assert!((lag + 0.42).abs() < 1e-3, "lag = {lag}");
     }
@@ -1127,10 +952,7 @@ mod tests {
         let e = read_series(&p, None, "c").unwrap_err();
         assert!(matches!(e, CompareError::UnknownColumn { .. }));
         let m = e.to_string();
-        assert!(
-            m.contains("'c'") && m.contains("a.csv") && m.contains("t, a, b"),
-            "{m}"
-        );
+        assert!(m.contains("'c'") && m.contains("a.csv") && m.contains("t, a, b"), "{m}");
         let e = read_series(&p, Some("time"), "a").unwrap_err();
         assert!(matches!(e, CompareError::UnknownColumn { ref column, .. } if column == "time"));
 
@@ -1138,12 +960,7 @@ mod tests {
         fs::write(&p, "# c\nt,a\n0,1\n1,x1\n").unwrap();
         let e = read_series(&p, None, "a").unwrap_err();
         match &e {
-            CompareError::Parse {
-                line,
-                column,
-                value,
-                ..
-            } => {
+            CompareError::Parse { line, column, value, .. } => {
                 assert_eq!(*line, 4);
                 assert_eq!(column, "a");
                 assert_eq!(value, "x1");
@@ -1159,33 +976,15 @@ mod tests {
 
         let p = d.join("empty.csv");
         fs::write(&p, "# nothing\n").unwrap();
-        assert!(matches!(
-            read_series(&p, None, "a").unwrap_err(),
-            CompareError::NoHeader { .. }
-        ));
+        assert!(matches!(read_series(&p, None, "a").unwrap_err(), CompareError::NoHeader { .. }));
 
-        let obs = Series {
-            t: vec![0.0, 1.0, 2.0],
-            v: vec![1.0, 2.0, 3.0],
-        };
-        let sim = Series {
-            t: vec![5.0, 6.0],
-            v: vec![1.0, 2.0],
-        };
+        let obs = Series { t: vec![0.0, 1.0, 2.0], v: vec![1.0, 2.0, 3.0] };
+        let sim = Series { t: vec![5.0, 6.0], v: vec![1.0, 2.0] };
         let e = compare(&obs, &sim, &CompareOptions::default()).unwrap_err();
         assert!(matches!(e, CompareError::NoOverlap { n: 0, .. }));
-        assert!(
-            e.to_string().contains("[0, 2]") && e.to_string().contains("[5, 6]"),
-            "{e}"
-        );
-        let bad = CompareOptions {
-            time_scale: 0.0,
-            ..Default::default()
-        };
-        assert!(matches!(
-            compare(&obs, &obs, &bad).unwrap_err(),
-            CompareError::InvalidOptions(_)
-        ));
+        assert!(e.to_string().contains("[0, 2]") && e.to_string().contains("[5, 6]"), "{e}");
+        let bad = CompareOptions { time_scale: 0.0, ..Default::default() };
+        assert!(matches!(compare(&obs, &obs, &bad).unwrap_err(), CompareError::InvalidOptions(_)));
         fs::remove_dir_all(&d).ok();
     }
 
@@ -1195,11 +994,7 @@ mod tests {
         let mut g = String::from("t,g1,g2\n");
         for i in 0..=200 {
             let t = i as f64 * 0.05;
-            let dry = if (40..60).contains(&i) {
-                String::new()
-            } else {
-                format!("{}", (t * 2.0).sin() * 0.01)
-            };
+            let dry = if (40..60).contains(&i) { String::new() } else { format!("{}", (t * 2.0).sin() * 0.01) };
             g.push_str(&format!("{t},{},{dry}\n", (t * 2.0).sin() * 0.01));
         }
         fs::write(d.join("gauges.csv"), g).unwrap();
@@ -1218,17 +1013,10 @@ mod tests {
                 ..CompareRequest::new(&data, "WG1", "g1")
             },
         ];
-        let opts = CompareOptions {
-            fit_lag: true,
-            ..Default::default()
-        };
+        let opts = CompareOptions { fit_lag: true, ..Default::default() };
         let entries = run_compare(&d, &reqs, &opts).unwrap();
         assert_eq!(entries.len(), 2);
-        assert!(
-            (entries[0].lag.unwrap() - 0.1).abs() < 1e-3,
-            "{:?}",
-            entries[0].lag
-        );
+        assert!((entries[0].lag.unwrap() - 0.1).abs() < 1e-3, "{:?}", entries[0].lag);
         let json: serde_json::Value =
             serde_json::from_str(&fs::read_to_string(d.join("compare.json")).unwrap()).unwrap();
         let arr = json.as_array().unwrap();
@@ -1257,10 +1045,7 @@ mod tests {
             assert!(fs::metadata(&p).unwrap().len() > 0);
         }
         let table = format_table(&entries);
-        assert!(
-            table.contains("g1 vs WG1") && table.contains("(lagged)"),
-            "{table}"
-        );
+        assert!(table.contains("g1 vs WG1") && table.contains("(lagged)"), "{table}");
         // Without fit_lag the lag keys are absent.
         run_compare(&d, &reqs[..1], &CompareOptions::default()).unwrap();
         let json: serde_json::Value =

@@ -32,12 +32,7 @@ impl Kernel {
             KernelKind::CubicSpline => 10.0 / (7.0 * PI * h * h),
             KernelKind::WendlandC2 => 7.0 / (4.0 * PI * h * h),
         };
-        Kernel {
-            kind,
-            h,
-            alpha,
-            inv_h: 1.0 / h,
-        }
+        Kernel { kind, h, alpha, inv_h: 1.0 / h }
     }
 
     /// Support radius 2h (m).
@@ -117,10 +112,7 @@ mod tests {
     use super::*;
 
     fn kernels() -> [Kernel; 2] {
-        [
-            Kernel::new(KernelKind::CubicSpline, 0.013),
-            Kernel::new(KernelKind::WendlandC2, 0.015),
-        ]
+        [Kernel::new(KernelKind::CubicSpline, 0.013), Kernel::new(KernelKind::WendlandC2, 0.015)]
     }
 
     #[test]
@@ -135,11 +127,7 @@ mod tests {
                 s += f(i as f64 * hstep) * if i % 2 == 1 { 4.0 } else { 2.0 };
             }
             let integral = s * hstep / 3.0;
-            assert!(
-                (integral - 1.0).abs() < 1e-6,
-                "{:?}: ∫W = {integral}",
-                k.kind
-            );
+            assert!((integral - 1.0).abs() < 1e-6, "{:?}: ∫W = {integral}", k.kind);
         }
     }
 
@@ -154,12 +142,7 @@ mod tests {
                 let e = 1e-7 * k.h;
                 let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
                 let an = k.grad_over_r(r) * r;
-                assert!(
-                    (fd - an).abs() <= 1e-5 * k.alpha / k.h,
-                    "{:?} r/h={}",
-                    k.kind,
-                    r / k.h
-                );
+                assert!((fd - an).abs() <= 1e-5 * k.alpha / k.h, "{:?} r/h={}", k.kind, r / k.h);
             }
         }
     }

@@ -21,6 +21,7 @@ pub mod probes;
 pub mod rheology;
 pub mod scene;
 pub mod sim;
+pub mod sweep;
 
 /// Directory of the external reference data: `SLIDEWAVE_DATA`, else `../shared/data`
 /// relative to the crate (the team's layout). `None` when neither exists.

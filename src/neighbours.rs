@@ -106,10 +106,7 @@ impl NeighbourList {
         let g = self.grid;
         let n = pos.len();
         self.cell_of.resize(n, 0);
-        self.cell_of
-            .par_iter_mut()
-            .zip(pos.par_iter())
-            .for_each(|(c, p)| *c = g.cell(p) as u32);
+        self.cell_of.par_iter_mut().zip(pos.par_iter()).for_each(|(c, p)| *c = g.cell(p) as u32);
 
         // Counting sort by cell: stable, so the order inside a cell is by index (deterministic).
         let ncell = g.nx * g.ny;
@@ -175,13 +172,7 @@ impl NeighbourList {
             let mut k = 0;
             visit(i, &mut |j, rx, ry, r2| {
                 let r = r2.sqrt();
-                out[k] = Pair {
-                    j: j as u32,
-                    rx,
-                    ry,
-                    w: kernel.w(r),
-                    fg: kernel.grad_over_r(r),
-                };
+                out[k] = Pair { j: j as u32, rx, ry, w: kernel.w(r), fg: kernel.grad_over_r(r) };
                 k += 1;
             });
         });
@@ -189,18 +180,8 @@ impl NeighbourList {
 }
 
 /// Runs `f(i, slice_i)` in parallel over the per-particle slices `offsets[i]..offsets[i+1]`.
-pub(crate) fn par_fill<T: Send, F: Fn(usize, &mut [T]) + Sync>(
-    buf: &mut [T],
-    offsets: &[usize],
-    f: F,
-) {
-    fn rec<T: Send, F: Fn(usize, &mut [T]) + Sync>(
-        buf: &mut [T],
-        offsets: &[usize],
-        lo: usize,
-        hi: usize,
-        f: &F,
-    ) {
+pub(crate) fn par_fill<T: Send, F: Fn(usize, &mut [T]) + Sync>(buf: &mut [T], offsets: &[usize], f: F) {
+    fn rec<T: Send, F: Fn(usize, &mut [T]) + Sync>(buf: &mut [T], offsets: &[usize], lo: usize, hi: usize, f: &F) {
         if hi - lo <= 256 {
             let mut rest = buf;
             for i in lo..hi {
@@ -213,10 +194,7 @@ pub(crate) fn par_fill<T: Send, F: Fn(usize, &mut [T]) + Sync>(
         }
         let mid = (lo + hi) / 2;
         let (a, b) = buf.split_at_mut(offsets[mid] - offsets[lo]);
-        rayon::join(
-            || rec(a, offsets, lo, mid, f),
-            || rec(b, offsets, mid, hi, f),
-        );
+        rayon::join(|| rec(a, offsets, lo, mid, f), || rec(b, offsets, mid, hi, f));
     }
     let n = offsets.len() - 1;
     if n > 0 {
@@ -242,10 +220,7 @@ fn make_grid(pos: &[[f64; 2]], support: f64, px: Option<Periodic>, py: Option<Pe
             Some(p) => {
                 let l = p.hi - p.lo;
                 let n = ((l / support).floor() as usize).max(1);
-                assert!(
-                    n >= 3,
-                    "periodic length {l} m must be at least 3 kernel supports"
-                );
+                assert!(n >= 3, "periodic length {l} m must be at least 3 kernel supports");
                 (p.lo, l / n as f64, n, true)
             }
             None => {
@@ -256,16 +231,7 @@ fn make_grid(pos: &[[f64; 2]], support: f64, px: Option<Periodic>, py: Option<Pe
     };
     let (x0, cs_x, nx, wrap_x) = axis(xmin, xmax, px);
     let (y0, cs_y, ny, wrap_y) = axis(ymin, ymax, py);
-    Grid {
-        x0,
-        y0,
-        cs_x,
-        cs_y,
-        nx,
-        ny,
-        wrap_x,
-        wrap_y,
-    }
+    Grid { x0, y0, cs_x, cs_y, nx, ny, wrap_x, wrap_y }
 }
 
 impl Grid {
@@ -280,10 +246,7 @@ impl Grid {
                 (c.max(0.0) as usize).min(n - 1)
             }
         };
-        (
-            clamp(cx, self.nx, self.wrap_x),
-            clamp(cy, self.ny, self.wrap_y),
-        )
+        (clamp(cx, self.nx, self.wrap_x), clamp(cy, self.ny, self.wrap_y))
     }
     #[inline]
     fn cell(&self, p: &[f64; 2]) -> usize {
@@ -324,9 +287,7 @@ mod tests {
     fn matches_brute_force_with_and_without_periodicity() {
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         let pos: Vec<[f64; 2]> = (0..600).map(|_| [rnd(), 0.5 * rnd()]).collect();

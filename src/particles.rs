@@ -69,12 +69,7 @@ impl Particles {
 
     /// Reorders the fluid particles by `perm` (new index k takes old index perm[k]), to keep
     /// neighbours close in memory.
-    pub fn permute_fluid(
-        &mut self,
-        perm: &[u32],
-        scratch2: &mut Vec<[f64; 2]>,
-        scratch1: &mut Vec<f64>,
-    ) {
+    pub fn permute_fluid(&mut self, perm: &[u32], scratch2: &mut Vec<[f64; 2]>, scratch1: &mut Vec<f64>) {
         let nf = self.nf;
         fn apply2(v: &mut [[f64; 2]], perm: &[u32], s: &mut Vec<[f64; 2]>) {
             s.clear();

@@ -60,27 +60,20 @@ fn save<F: Figure>(stem: &Path, fig: &F) -> anyhow::Result<Vec<PathBuf>> {
     ensure_font();
     if let Some(parent) = stem.parent() {
         if !parent.as_os_str().is_empty() {
-            fs::create_dir_all(parent)
-                .with_context(|| format!("cannot create directory {}", parent.display()))?;
+            fs::create_dir_all(parent).with_context(|| format!("cannot create directory {}", parent.display()))?;
         }
     }
     let png = with_ext(stem, "png");
     {
         let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
-        fig.draw(&root)
-            .with_context(|| format!("drawing {}", png.display()))?;
-        root.present()
-            .pe()
-            .with_context(|| format!("writing {}", png.display()))?;
+        fig.draw(&root).with_context(|| format!("drawing {}", png.display()))?;
+        root.present().pe().with_context(|| format!("writing {}", png.display()))?;
     }
     let svg = with_ext(stem, "svg");
     {
         let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
-        fig.draw(&root)
-            .with_context(|| format!("drawing {}", svg.display()))?;
-        root.present()
-            .pe()
-            .with_context(|| format!("writing {}", svg.display()))?;
+        fig.draw(&root).with_context(|| format!("drawing {}", svg.display()))?;
+        root.present().pe().with_context(|| format!("writing {}", svg.display()))?;
     }
     Ok(vec![png, svg])
 }
@@ -101,11 +94,8 @@ const PALETTE: [RGBColor; 10] = [
 /// Axis range of finite values with a 5 % margin; degenerate ranges are widened
 /// so that plotters always gets a non-empty interval.
 fn padded_range(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    let (lo, hi) = vals
-        .filter(|x| x.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
-            (l.min(x), h.max(x))
-        });
+    let (lo, hi) =
+        vals.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| (l.min(x), h.max(x)));
     if lo.is_nan() || hi.is_nan() || lo > hi {
         return None;
     }
@@ -145,13 +135,8 @@ struct LinePlot<'a> {
 impl Figure for LinePlot<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()> {
         root.fill(&WHITE).pe()?;
-        let finite_pairs = || {
-            self.lines.iter().flat_map(|l| {
-                l.t.iter()
-                    .zip(&l.v)
-                    .filter(|(t, v)| t.is_finite() && v.is_finite())
-            })
-        };
+        let finite_pairs =
+            || self.lines.iter().flat_map(|l| l.t.iter().zip(&l.v).filter(|(t, v)| t.is_finite() && v.is_finite()));
         // Fall back to the time extent alone for all-NaN data (a gauge that
         // stayed dry) so the figure still shows the empty record.
         let xr = padded_range(finite_pairs().map(|p| *p.0))
@@ -192,12 +177,9 @@ impl Figure for LinePlot<'_> {
                 if pts.is_empty() {
                     continue;
                 }
-                let ann = chart
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))
-                    .pe()?;
+                let ann = chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled()))).pe()?;
                 if !label.is_empty() {
-                    ann.label(label)
-                        .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+                    ann.label(label).legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
                     any_label = true;
                 }
                 continue;
@@ -215,16 +197,13 @@ impl Figure for LinePlot<'_> {
                 let style = color.stroke_width(2);
                 let ann = if seg.len() == 1 {
                     // An isolated sample would be invisible as a line.
-                    chart
-                        .draw_series(seg.into_iter().map(|p| Circle::new(p, 2, color.filled())))
-                        .pe()?
+                    chart.draw_series(seg.into_iter().map(|p| Circle::new(p, 2, color.filled()))).pe()?
                 } else {
                     chart.draw_series(LineSeries::new(seg, style)).pe()?
                 };
                 if !labelled && !label.is_empty() {
-                    ann.label(label.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
+                    ann.label(label.clone())
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
                     labelled = true;
                     any_label = true;
                 }
@@ -249,23 +228,8 @@ impl Figure for LinePlot<'_> {
 /// Axis ranges span the finite data with a 5 % margin; `NaN` values break a
 /// line into separate segments; lines with `points` are drawn as markers; a
 /// legend lists every non-empty label. Parent directories are created.
-pub fn line_plot(
-    path_stem: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    lines: &[Line],
-) -> anyhow::Result<()> {
-    save(
-        path_stem,
-        &LinePlot {
-            title,
-            xlabel,
-            ylabel,
-            lines,
-        },
-    )
-    .map(|_| ())
+pub fn line_plot(path_stem: &Path, title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> anyhow::Result<()> {
+    save(path_stem, &LinePlot { title, xlabel, ylabel, lines }).map(|_| ())
 }
 
 // ---------------------------------------------------------------------------
@@ -285,20 +249,12 @@ fn viridis(x: f64) -> RGBColor {
         (170, 220, 50),
         (253, 231, 37),
     ];
-    let x = if x.is_finite() {
-        x.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let x = if x.is_finite() { x.clamp(0.0, 1.0) } else { 0.0 };
     let f = x * (A.len() - 1) as f64;
     let i = (f.floor() as usize).min(A.len() - 2);
     let w = f - i as f64;
     let lerp = |a: u8, b: u8| (a as f64 + w * (b as f64 - a as f64)).round() as u8;
-    RGBColor(
-        lerp(A[i].0, A[i + 1].0),
-        lerp(A[i].1, A[i + 1].1),
-        lerp(A[i].2, A[i + 1].2),
-    )
+    RGBColor(lerp(A[i].0, A[i + 1].0), lerp(A[i].1, A[i + 1].1), lerp(A[i].2, A[i + 1].2))
 }
 
 /// Cell edges around (sorted or unsorted) cell centres: midpoints between
@@ -311,16 +267,8 @@ fn cell_edges(c: &[f64]) -> Vec<(f64, f64)> {
     }
     (0..n)
         .map(|i| {
-            let lo = if i == 0 {
-                c[0] - 0.5 * (c[1] - c[0])
-            } else {
-                0.5 * (c[i - 1] + c[i])
-            };
-            let hi = if i == n - 1 {
-                c[n - 1] + 0.5 * (c[n - 1] - c[n - 2])
-            } else {
-                0.5 * (c[i] + c[i + 1])
-            };
+            let lo = if i == 0 { c[0] - 0.5 * (c[1] - c[0]) } else { 0.5 * (c[i - 1] + c[i]) };
+            let hi = if i == n - 1 { c[n - 1] + 0.5 * (c[n - 1] - c[n - 2]) } else { 0.5 * (c[i] + c[i + 1]) };
             (lo.min(hi), lo.max(hi))
         })
         .collect()
@@ -341,20 +289,9 @@ impl Figure for HeatMap<'_> {
         root.fill(&WHITE).pe()?;
         let xe = cell_edges(self.xs);
         let ye = cell_edges(self.ys);
-        let vals = || {
-            self.values
-                .iter()
-                .flat_map(|r| r.iter().copied())
-                .filter(|v| v.is_finite())
-        };
-        let (vmin, vmax) = vals().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-            (l.min(v), h.max(v))
-        });
-        let (vmin, vmax) = if vmin <= vmax {
-            (vmin, vmax)
-        } else {
-            (0.0, 1.0)
-        };
+        let vals = || self.values.iter().flat_map(|r| r.iter().copied()).filter(|v| v.is_finite());
+        let (vmin, vmax) = vals().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+        let (vmin, vmax) = if vmin <= vmax { (vmin, vmax) } else { (0.0, 1.0) };
         let vspan = if vmax > vmin { vmax - vmin } else { 1.0 };
         let xr = (
             xe.iter().map(|e| e.0).fold(f64::INFINITY, f64::min),
@@ -395,10 +332,7 @@ impl Figure for HeatMap<'_> {
                 } else {
                     RGBColor(200, 200, 200)
                 };
-                cells.push(Rectangle::new(
-                    [(xe[ix].0, ye[iy].0), (xe[ix].1, ye[iy].1)],
-                    color.filled(),
-                ));
+                cells.push(Rectangle::new([(xe[ix].0, ye[iy].0), (xe[ix].1, ye[iy].1)], color.filled()));
             }
         }
         chart.draw_series(cells).pe()?;
@@ -439,10 +373,7 @@ impl Figure for HeatMap<'_> {
         cb.draw_series((0..nb).map(|i| {
             let a = vmin + vspan * i as f64 / nb as f64;
             let b = vmin + vspan * (i + 1) as f64 / nb as f64;
-            Rectangle::new(
-                [(0.0, a), (1.0, b)],
-                viridis((i as f64 + 0.5) / nb as f64).filled(),
-            )
+            Rectangle::new([(0.0, a), (1.0, b)], viridis((i as f64 + 0.5) / nb as f64).filled())
         }))
         .pe()?;
         Ok(())
@@ -465,35 +396,15 @@ pub fn heat_map(
     colorbar_label: &str,
 ) -> anyhow::Result<()> {
     if xs.is_empty() || ys.is_empty() {
-        bail!(
-            "heat map '{title}': empty axis ({} x values, {} y values)",
-            xs.len(),
-            ys.len()
-        );
+        bail!("heat map '{title}': empty axis ({} x values, {} y values)", xs.len(), ys.len());
     }
     if values.len() != ys.len() || values.iter().any(|r| r.len() != xs.len()) {
-        bail!(
-            "heat map '{title}': values must be {} rows of {} (values[iy][ix])",
-            ys.len(),
-            xs.len()
-        );
+        bail!("heat map '{title}': values must be {} rows of {} (values[iy][ix])", ys.len(), xs.len());
     }
     if xs.iter().chain(ys).any(|v| !v.is_finite()) {
         bail!("heat map '{title}': non-finite axis value");
     }
-    save(
-        path_stem,
-        &HeatMap {
-            title,
-            xlabel,
-            ylabel,
-            xs,
-            ys,
-            values,
-            colorbar_label,
-        },
-    )
-    .map(|_| ())
+    save(path_stem, &HeatMap { title, xlabel, ylabel, xs, ys, values, colorbar_label }).map(|_| ())
 }
 
 // ---------------------------------------------------------------------------
@@ -512,12 +423,7 @@ fn columns_vs_time(tab: &RawTable, skip: &[&str]) -> Vec<Line> {
         .enumerate()
         .skip(1)
         .filter(|(_, h)| !h.is_empty() && !skip.contains(&h.as_str()))
-        .map(|(i, h)| Line {
-            label: h.clone(),
-            t: t.clone(),
-            v: tab.numeric_column_lossy(i),
-            points: false,
-        })
+        .map(|(i, h)| Line { label: h.clone(), t: t.clone(), v: tab.numeric_column_lossy(i), points: false })
         .collect()
 }
 
@@ -532,15 +438,7 @@ fn plot_lines(
     if lines.is_empty() {
         return Ok(());
     }
-    out.extend(save(
-        &stem,
-        &LinePlot {
-            title,
-            xlabel,
-            ylabel,
-            lines,
-        },
-    )?);
+    out.extend(save(&stem, &LinePlot { title, xlabel, ylabel, lines })?);
     Ok(())
 }
 
@@ -568,9 +466,7 @@ fn plot_bodies(path: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Resul
     let mut names: Vec<String> = Vec::new();
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for (k, (_, row)) in tab.rows.iter().enumerate() {
-        let name = bi
-            .map(|i| tab.field(row, i).to_string())
-            .unwrap_or_else(|| "body".into());
+        let name = bi.map(|i| tab.field(row, i).to_string()).unwrap_or_else(|| "body".into());
         match names.iter().position(|n| *n == name) {
             Some(g) => groups[g].push(k),
             None => {
@@ -579,34 +475,17 @@ fn plot_bodies(path: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Resul
             }
         }
     }
-    let all: Vec<Vec<f64>> = (0..tab.header.len())
-        .map(|i| tab.numeric_column_lossy(i))
-        .collect();
+    let all: Vec<Vec<f64>> = (0..tab.header.len()).map(|i| tab.numeric_column_lossy(i)).collect();
     const KNOWN: [&str; 8] = ["t", "body", "x", "y", "angle", "vx", "vy", "omega"];
     for (name, rows) in names.iter().zip(&groups) {
         let pick = |i: usize| -> Vec<f64> { rows.iter().map(|&k| all[i][k]).collect() };
         let t = pick(ti);
-        let line = |label: &str, i: usize| Line {
-            label: label.into(),
-            t: t.clone(),
-            v: pick(i),
-            points: false,
-        };
+        let line = |label: &str, i: usize| Line { label: label.into(), t: t.clone(), v: pick(i), points: false };
         let base = format!("body_{}", sanitize(name));
         let stem = |what: &str| dir.join(format!("{base}_{what}"));
 
-        let pos: Vec<Line> = ["x", "y"]
-            .iter()
-            .filter_map(|c| col(c).map(|i| line(c, i)))
-            .collect();
-        plot_lines(
-            out,
-            stem("position"),
-            &format!("body {name}: position"),
-            "t (s)",
-            "position (m)",
-            &pos,
-        )?;
+        let pos: Vec<Line> = ["x", "y"].iter().filter_map(|c| col(c).map(|i| line(c, i))).collect();
+        plot_lines(out, stem("position"), &format!("body {name}: position"), "t (s)", "position (m)", &pos)?;
 
         let mut vel: Vec<Line> = Vec::new();
         if let (Some(ix), Some(iy)) = (col("vx"), col("vy")) {
@@ -618,32 +497,14 @@ fn plot_bodies(path: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Resul
                 points: false,
             });
         }
-        vel.extend(
-            ["vx", "vy"]
-                .iter()
-                .filter_map(|c| col(c).map(|i| line(c, i))),
-        );
-        plot_lines(
-            out,
-            stem("speed"),
-            &format!("body {name}: velocity"),
-            "t (s)",
-            "velocity (m/s)",
-            &vel,
-        )?;
+        vel.extend(["vx", "vy"].iter().filter_map(|c| col(c).map(|i| line(c, i))));
+        plot_lines(out, stem("speed"), &format!("body {name}: velocity"), "t (s)", "velocity (m/s)", &vel)?;
 
         let rot: Vec<Line> = [("angle", "angle (rad)"), ("omega", "ω (rad/s)")]
             .iter()
             .filter_map(|(c, l)| col(c).map(|i| line(l, i)))
             .collect();
-        plot_lines(
-            out,
-            stem("rotation"),
-            &format!("body {name}: rotation"),
-            "t (s)",
-            "angle (rad), ω (rad/s)",
-            &rot,
-        )?;
+        plot_lines(out, stem("rotation"), &format!("body {name}: rotation"), "t (s)", "angle (rad), ω (rad/s)", &rot)?;
 
         let extra: Vec<(usize, &String)> = tab
             .header
@@ -669,14 +530,7 @@ fn plot_bodies(path: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Resul
             .filter(|(_, h)| !(h.starts_with('f') || h.starts_with('F')))
             .map(|(i, h)| line(h, *i))
             .collect();
-        plot_lines(
-            out,
-            stem("other"),
-            &format!("body {name}: other columns"),
-            "t (s)",
-            "value",
-            &other,
-        )?;
+        plot_lines(out, stem("other"), &format!("body {name}: other columns"), "t (s)", "value", &other)?;
     }
     Ok(())
 }
@@ -689,10 +543,7 @@ fn plot_profiles(pdir: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Res
     for entry in fs::read_dir(pdir).with_context(|| format!("cannot list {}", pdir.display()))? {
         let p = entry?.path();
         let fname = p.file_name().and_then(|s| s.to_str()).unwrap_or("");
-        if let Some(tstr) = fname
-            .strip_prefix("profile_")
-            .and_then(|s| s.strip_suffix(".csv"))
-        {
+        if let Some(tstr) = fname.strip_prefix("profile_").and_then(|s| s.strip_suffix(".csv")) {
             let t = tstr.parse::<f64>().unwrap_or(f64::NAN);
             profiles.push((t, tstr.to_string(), p));
         }
@@ -705,9 +556,8 @@ fn plot_profiles(pdir: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Res
     let chosen: Vec<usize> = if n <= MAX_PROFILES {
         (0..n).collect()
     } else {
-        let mut v: Vec<usize> = (0..MAX_PROFILES)
-            .map(|k| (k * (n - 1) + (MAX_PROFILES - 1) / 2) / (MAX_PROFILES - 1))
-            .collect();
+        let mut v: Vec<usize> =
+            (0..MAX_PROFILES).map(|k| (k * (n - 1) + (MAX_PROFILES - 1) / 2) / (MAX_PROFILES - 1)).collect();
         v.dedup();
         v
     };
@@ -716,28 +566,12 @@ fn plot_profiles(pdir: &Path, dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Res
         let (t, tstr, path) = &profiles[k];
         let tab = table(path)?;
         let xi = tab.header.iter().position(|h| h == "x").unwrap_or(0);
-        let yi = tab
-            .header
-            .iter()
-            .position(|h| h == "y")
-            .unwrap_or(1.min(tab.header.len() - 1));
-        let label = if t.is_finite() {
-            format!("t = {tstr} s")
-        } else {
-            tstr.clone()
-        };
-        lines.push(Line {
-            label,
-            t: tab.numeric_column_lossy(xi),
-            v: tab.numeric_column_lossy(yi),
-            points: false,
-        });
+        let yi = tab.header.iter().position(|h| h == "y").unwrap_or(1.min(tab.header.len() - 1));
+        let label = if t.is_finite() { format!("t = {tstr} s") } else { tstr.clone() };
+        lines.push(Line { label, t: tab.numeric_column_lossy(xi), v: tab.numeric_column_lossy(yi), points: false });
     }
-    let title = if n > chosen.len() {
-        format!("profiles ({} of {n} shown)", chosen.len())
-    } else {
-        "profiles".to_string()
-    };
+    let title =
+        if n > chosen.len() { format!("profiles ({} of {n} shown)", chosen.len()) } else { "profiles".to_string() };
     plot_lines(out, dir.join("profiles"), &title, "x (m)", "y (m)", &lines)?;
     Ok(true)
 }
@@ -772,14 +606,7 @@ pub fn plot_run(run_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             )?;
         }
         if lines.len() > 1 {
-            plot_lines(
-                &mut out,
-                dir.join("gauges"),
-                "wave gauges",
-                "t (s)",
-                "surface elevation η (m)",
-                &lines,
-            )?;
+            plot_lines(&mut out, dir.join("gauges"), "wave gauges", "t (s)", "surface elevation η (m)", &lines)?;
         }
     }
 
@@ -795,14 +622,7 @@ pub fn plot_run(run_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 other => other.into(),
             };
         }
-        plot_lines(
-            &mut out,
-            dir.join("front"),
-            "dam-break front and column height",
-            "t (s)",
-            "length (m)",
-            &lines,
-        )?;
+        plot_lines(&mut out, dir.join("front"), "dam-break front and column height", "t (s)", "length (m)", &lines)?;
     }
 
     let bodies = run_dir.join("bodies.csv");
@@ -812,26 +632,14 @@ pub fn plot_run(run_dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     }
 
     for (file, stem, title, ylabel) in [
-        (
-            "pressure.csv",
-            "pressure",
-            "pressure probes",
-            "pressure (Pa)",
-        ),
+        ("pressure.csv", "pressure", "pressure probes", "pressure (Pa)"),
         ("runup.csv", "runup", "run-up", "run-up (m)"),
     ] {
         let p = run_dir.join(file);
         if p.is_file() {
             found = true;
             let tab = table(&p)?;
-            plot_lines(
-                &mut out,
-                dir.join(stem),
-                title,
-                "t (s)",
-                ylabel,
-                &columns_vs_time(&tab, &[]),
-            )?;
+            plot_lines(&mut out, dir.join(stem), title, "t (s)", ylabel, &columns_vs_time(&tab, &[]))?;
         }
     }
 
@@ -855,8 +663,7 @@ mod tests {
     use super::*;
 
     fn tmpdir(name: &str) -> PathBuf {
-        let d =
-            std::env::temp_dir().join(format!("slidewave_plot_{}_{}", name, std::process::id()));
+        let d = std::env::temp_dir().join(format!("slidewave_plot_{}_{}", name, std::process::id()));
         let _ = fs::remove_dir_all(&d);
         fs::create_dir_all(&d).unwrap();
         d
@@ -882,11 +689,7 @@ mod tests {
         let mut ru = String::from("t,left\n");
         for i in 0..50 {
             let t = i as f64 * 0.02;
-            let dry = if (10..20).contains(&i) {
-                String::new()
-            } else {
-                format!("{:.5}", 0.01 * (t * 6.0).sin())
-            };
+            let dry = if (10..20).contains(&i) { String::new() } else { format!("{:.5}", 0.01 * (t * 6.0).sin()) };
             g.push_str(&format!("{t},{:.5},{dry}\n", 0.02 * (t * 5.0).cos()));
             f.push_str(&format!("{t},{},{}\n", 0.6 + t, 0.3 - 0.1 * t));
             for name in ["block", "wedge"] {
@@ -959,18 +762,8 @@ mod tests {
         let d = tmpdir("lh");
         let stem = d.join("lp");
         let lines = [
-            Line {
-                label: "all dry".into(),
-                t: vec![0.0, 1.0],
-                v: vec![f64::NAN, f64::NAN],
-                points: false,
-            },
-            Line {
-                label: "pts".into(),
-                t: vec![0.0, 0.5, 1.0],
-                v: vec![1.0, f64::NAN, 1.0],
-                points: true,
-            },
+            Line { label: "all dry".into(), t: vec![0.0, 1.0], v: vec![f64::NAN, f64::NAN], points: false },
+            Line { label: "pts".into(), t: vec![0.0, 0.5, 1.0], v: vec![1.0, f64::NAN, 1.0], points: true },
         ];
         line_plot(&stem, "t", "x (s)", "y (m)", &lines).unwrap();
         check_png_svg(&d.join("lp.png"));
@@ -978,17 +771,7 @@ mod tests {
         let xs = [0.1, 0.2, 0.4];
         let ys = [1.0, 2.0];
         let vals = vec![vec![3.0, 2.0, f64::NAN], vec![1.5, 0.5, 4.0]];
-        heat_map(
-            &d.join("hm"),
-            "sweep",
-            "a (m)",
-            "b (-)",
-            &xs,
-            &ys,
-            &vals,
-            "RMSE (m)",
-        )
-        .unwrap();
+        heat_map(&d.join("hm"), "sweep", "a (m)", "b (-)", &xs, &ys, &vals, "RMSE (m)").unwrap();
         check_png_svg(&d.join("hm.png"));
         check_png_svg(&d.join("hm.svg"));
         assert!(heat_map(&d.join("bad"), "s", "a", "b", &xs, &ys, &vals[..1], "c").is_err());

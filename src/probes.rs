@@ -22,12 +22,7 @@ pub fn fluid_fraction(parts: &Particles, k: &Kernel, x: [f64; 2], candidates: &[
 /// stepping down from above the highest fluid particle in the column |x_f − x| < 2h in
 /// steps of h/4 and refining the crossing by bisection. `None` where no fluid is there (a
 /// dry gauge), never a made-up number.
-pub fn surface_height(
-    parts: &Particles,
-    k: &Kernel,
-    x: f64,
-    scratch: &mut Vec<u32>,
-) -> Option<f64> {
+pub fn surface_height(parts: &Particles, k: &Kernel, x: f64, scratch: &mut Vec<u32>) -> Option<f64> {
     let s = k.support();
     scratch.clear();
     let mut top = f64::MIN;
@@ -172,10 +167,7 @@ mod tests {
         let mut s = vec![];
         let y = surface_height(&parts, &k, 0.5, &mut s).unwrap();
         assert!((y - 0.3).abs() < 0.5 * dx, "surface at {y}");
-        assert!(
-            surface_height(&parts, &k, 2.0, &mut s).is_none(),
-            "dry gauge"
-        );
+        assert!(surface_height(&parts, &k, 2.0, &mut s).is_none(), "dry gauge");
     }
 
     #[test]

@@ -13,19 +13,10 @@ pub fn viscosity(law: &Rheology, mu_newtonian: f64, gamma_dot: f64) -> f64 {
     match *law {
         Rheology::Newtonian => mu_newtonian,
         Rheology::PowerLaw { k, n, mu_max } => (k * g.powf(n - 1.0)).min(mu_max),
-        Rheology::BinghamPapanastasiou {
-            mu_p,
-            tau_y,
-            m,
-            mu_max,
-        } => (mu_p + yield_part(tau_y, m)).min(mu_max),
-        Rheology::HerschelBulkley {
-            k,
-            n,
-            tau_y,
-            m,
-            mu_max,
-        } => (k * g.powf(n - 1.0) + yield_part(tau_y, m)).min(mu_max),
+        Rheology::BinghamPapanastasiou { mu_p, tau_y, m, mu_max } => (mu_p + yield_part(tau_y, m)).min(mu_max),
+        Rheology::HerschelBulkley { k, n, tau_y, m, mu_max } => {
+            (k * g.powf(n - 1.0) + yield_part(tau_y, m)).min(mu_max)
+        }
     }
 }
 
@@ -45,21 +36,12 @@ mod tests {
 
     #[test]
     fn limits() {
-        let b = Rheology::BinghamPapanastasiou {
-            mu_p: 0.1,
-            tau_y: 10.0,
-            m: 1000.0,
-            mu_max: 1e3,
-        };
+        let b = Rheology::BinghamPapanastasiou { mu_p: 0.1, tau_y: 10.0, m: 1000.0, mu_max: 1e3 };
         // High shear: μ → μ_p + τ_y/γ̇.
         assert!((viscosity(&b, 0.0, 100.0) - (0.1 + 0.1)).abs() < 1e-9);
         // Zero shear: regularised value m τ_y, capped.
         assert!((viscosity(&b, 0.0, 0.0) - 1e3).abs() < 1e-6);
-        let p = Rheology::PowerLaw {
-            k: 2.0,
-            n: 1.0,
-            mu_max: 10.0,
-        };
+        let p = Rheology::PowerLaw { k: 2.0, n: 1.0, mu_max: 10.0 };
         assert_eq!(viscosity(&p, 0.0, 5.0), 2.0);
         assert_eq!(viscosity(&Rheology::Newtonian, 1e-3, 5.0), 1e-3);
     }

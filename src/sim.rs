@@ -28,12 +28,8 @@ pub struct RunOptions {
 /// not start or its files could not be written.
 pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     let scene = &loaded.scene;
-    std::fs::create_dir_all(&opts.out_dir).map_err(|e| {
-        anyhow::anyhow!(
-            "cannot create output directory {}: {e}",
-            opts.out_dir.display()
-        )
-    })?;
+    std::fs::create_dir_all(&opts.out_dir)
+        .map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", opts.out_dir.display()))?;
     let mut b = build(loaded)?;
     let mut summary = b.summary_header(loaded);
     let mut rec = Recorder::new(&opts.out_dir, loaded, &b)?;
@@ -49,12 +45,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
             break Ok(());
         }
         let step = {
-            let Built {
-                parts,
-                solver,
-                coupling,
-                ..
-            } = &mut b;
+            let Built { parts, solver, coupling, .. } = &mut b;
             match coupling {
                 Some(c) => solver.step(parts, c as &mut dyn Coupling, t),
                 None => solver.step(parts, &mut NoBodies, t),
@@ -85,12 +76,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     };
     bar.finish_and_clear();
     rec.sample(t, &b, true)?;
-    summary.finish(
-        &b,
-        t,
-        start.elapsed().as_secs_f64(),
-        result.as_ref().err().map(|e| e.to_string()),
-    );
+    summary.finish(&b, t, start.elapsed().as_secs_f64(), result.as_ref().err().map(|e| e.to_string()));
     summary.outputs = rec.outputs();
     summary.write(&opts.out_dir.join("summary.json"))?;
     if !opts.quiet {
@@ -101,11 +87,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
             summary.steps,
             t,
             summary.wall_time_s,
-            summary
-                .reason
-                .as_ref()
-                .map(|r| format!("\n  reason: {r}"))
-                .unwrap_or_default()
+            summary.reason.as_ref().map(|r| format!("\n  reason: {r}")).unwrap_or_default()
         );
     }
     Ok(summary)

@@ -1,5 +1,6 @@
 //! The PPE source, the pressure correction and the fluid forces on bodies.
 
+use super::predict::BETA_MAX;
 use super::{BodyLoad, Solver};
 use crate::particles::{Owner, Particles, SurfaceFlag};
 use rayon::prelude::*;
@@ -82,10 +83,7 @@ impl Solver {
                     }
                     let l = lmat[i];
                     let gp = [l[0] * s[0] + l[1] * s[1], l[2] * s[0] + l[3] * s[1]];
-                    *u = [
-                        us[i][0] + dt * (gadd[0] - gp[0] / rho0),
-                        us[i][1] + dt * (gadd[1] - gp[1] / rho0),
-                    ];
+                    *u = [us[i][0] + dt * (gadd[0] - gp[0] / rho0), us[i][1] + dt * (gadd[1] - gp[1] / rho0)];
                 }
                 let du = [u[0] - vel0[i][0], u[1] - vel0[i][1]];
                 (du[0] * du[0] + du[1] * du[1]).sqrt() / dt
@@ -114,12 +112,7 @@ impl Solver {
         let nl = &this.nl;
         let mu = &this.ws.mu;
         let (pos, vel, p) = (&parts.pos, &parts.vel, &parts.p);
-        let (owner, normal, depth, wacc) = (
-            &parts.wall_owner,
-            &parts.wall_normal,
-            &parts.wall_depth,
-            &parts.wall_acc,
-        );
+        let (owner, normal, depth, wacc) = (&parts.wall_owner, &parts.wall_normal, &parts.wall_depth, &parts.wall_acc);
         // Fixed-size chunks summed in order keep the result independent of scheduling.
         const CHUNK: usize = 1024;
         let loads = (0..nf.div_ceil(CHUNK))
@@ -141,8 +134,8 @@ impl Solver {
                         let fp = [v * v * (p[i] + pw) * gw[0], v * v * (p[i] + pw) * gw[1]];
                         let beta = if no_slip {
                             let n = normal[w];
-                            let di = (q.rx * n[0] + q.ry * n[1] - depth[w]).max(0.05 * dx);
-                            (1.0 + depth[w] / di).min(1.5)
+                            let di = (q.rx * n[0] + q.ry * n[1] - depth[w]).max(0.25 * dx);
+                            (1.0 + depth[w] / di).min(BETA_MAX)
                         } else {
                             1.0
                         };
@@ -150,10 +143,7 @@ impl Solver {
                         let c = v * 2.0 * mu[i] / rho0 * f * beta;
                         // Acceleration of i is c (u_i − v_w); the body feels −m_i times it.
                         let m = v * rho0;
-                        let fv = [
-                            -m * c * (vel[i][0] - vel[j][0]),
-                            -m * c * (vel[i][1] - vel[j][1]),
-                        ];
+                        let fv = [-m * c * (vel[i][0] - vel[j][0]), -m * c * (vel[i][1] - vel[j][1])];
                         let r = [pos[j][0] - centres[k][0], pos[j][1] - centres[k][1]];
                         let l = &mut acc[k];
                         l.pressure[0] += fp[0];

@@ -48,6 +48,10 @@ pub trait Coupling {
     fn centre(&self, k: usize) -> [f64; 2];
     /// Largest speed of any point of any body (m/s), for the time-step limit.
     fn max_speed(&self) -> f64;
+    /// Body k's shape at its current pose (world coordinates), for keeping fluid out of it.
+    fn geometry(&self, k: usize) -> &crate::scene::geometry::SolidGeometry;
+    /// Velocity of body k's centre (m/s); rotation is ignored when pushing fluid out.
+    fn velocity(&self, k: usize) -> [f64; 2];
     /// Hands the fluid loads over and advances the bodies from t to t + dt.
     fn transmit_forces(&mut self, t: f64, dt: f64, loads: &[BodyLoad]) -> Result<(), String>;
 }
@@ -66,6 +70,12 @@ impl Coupling for NoBodies {
     fn max_speed(&self) -> f64 {
         0.0
     }
+    fn geometry(&self, _: usize) -> &crate::scene::geometry::SolidGeometry {
+        unreachable!("no bodies")
+    }
+    fn velocity(&self, _: usize) -> [f64; 2] {
+        [0.0, 0.0]
+    }
     fn transmit_forces(&mut self, _: f64, _: f64, _: &[BodyLoad]) -> Result<(), String> {
         Ok(())
     }
@@ -77,11 +87,7 @@ pub enum StepError {
     #[error("blow-up at t = {t:.6} s: {what}")]
     BlowUp { t: f64, what: String },
     #[error("time step {dt:e} s fell below dt_min at t = {t:.6} s ({limit})")]
-    TimeStepCollapse {
-        t: f64,
-        dt: f64,
-        limit: &'static str,
-    },
+    TimeStepCollapse { t: f64, dt: f64, limit: &'static str },
     #[error("pressure solve failed at t = {t:.6} s: {what}")]
     Pressure { t: f64, what: String },
     #[error("rigid-body step failed at t = {t:.6} s: {what}")]
@@ -104,6 +110,8 @@ pub struct SolverConfig {
     pub solve: SolveParams,
     pub periodic_x: Option<Periodic>,
     pub periodic_y: Option<Periodic>,
+    /// The fixed solids' shapes (fluid is kept out of them).
+    pub solids: Vec<crate::scene::geometry::SolidGeometry>,
 }
 
 /// Wall-clock seconds spent in each stage, summed over the run.

@@ -18,30 +18,25 @@ impl Solver {
         let nl = &self.nl;
         let vel = &parts.vel;
         let us = &self.ws.u_star;
-        self.ws
-            .rho_star
-            .par_iter_mut()
-            .zip(self.ws.rhs.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (rho, b))| {
-                let mut s = 0.0;
-                for p in nl.of(i) {
-                    let j = p.j as usize;
-                    match mode {
-                        RhoStar::Summation => s += m * p.w,
-                        RhoStar::Continuity => {
-                            let uj = if j < nf { us[j] } else { vel[j] };
-                            let g = p.grad();
-                            s += m * ((us[i][0] - uj[0]) * g[0] + (us[i][1] - uj[1]) * g[1]);
-                        }
+        self.ws.rho_star.par_iter_mut().zip(self.ws.rhs.par_iter_mut()).enumerate().for_each(|(i, (rho, b))| {
+            let mut s = 0.0;
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                match mode {
+                    RhoStar::Summation => s += m * p.w,
+                    RhoStar::Continuity => {
+                        let uj = if j < nf { us[j] } else { vel[j] };
+                        let g = p.grad();
+                        s += m * ((us[i][0] - uj[0]) * g[0] + (us[i][1] - uj[1]) * g[1]);
                     }
                 }
-                *rho = match mode {
-                    RhoStar::Summation => s,
-                    RhoStar::Continuity => rho0 + dt * s,
-                };
-                *b = (*rho - rho0) / (rho0 * dt * dt);
-            });
+            }
+            *rho = match mode {
+                RhoStar::Summation => s,
+                RhoStar::Continuity => rho0 + dt * s,
+            };
+            *b = (*rho - rho0) / (rho0 * dt * dt);
+        });
     }
 
     /// u''' = −dt Σ_j m_j (P_i/ρ_i² + P_j/ρ_j²) ∇W_ij (walls mirror the pressure, P_w = P_i,
@@ -62,11 +57,7 @@ impl Solver {
                 if j == i {
                     continue;
                 }
-                let (pj, rj) = if j < nf {
-                    (p[j], rho[j])
-                } else {
-                    (p[i], rho[i])
-                };
+                let (pj, rj) = if j < nf { (p[j], rho[j]) } else { (p[i], rho[i]) };
                 let c = m * (p[i] / (rho[i] * rho[i]) + pj / (rj * rj));
                 let g = q.grad();
                 s[0] += c * g[0];

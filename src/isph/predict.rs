@@ -6,6 +6,11 @@ use crate::rheology::viscosity;
 use crate::scene::Rheology;
 use rayon::prelude::*;
 
+/// Cap on the no-slip image factor β = 1 + d_w/d_i. Morris et al. (1997) cap it at 1.5 for
+/// stability near corners; the exact linear extrapolation needs up to 1 + (k + ½)/½ for the
+/// k-th layer. With fluid particles kept ≥ dx/4 from walls, the uncapped value stays bounded.
+pub(crate) const BETA_MAX: f64 = 11.0;
+
 impl Solver {
     /// Shear-rate-dependent viscosity per particle, μ_i = μ(γ̇_i), γ̇ = sqrt(2 D:D) with
     /// D = (∇u + ∇uᵀ)/2 and ∇u_i = Σ_j V_j (u_j − u_i) ⊗ ∇W_ij. Newtonian fluids skip this.
@@ -52,41 +57,34 @@ impl Solver {
         let nl = &self.nl;
         let mu = &self.ws.mu;
         let (vel, normal, depth) = (&parts.vel, &parts.wall_normal, &parts.wall_depth);
-        self.ws
-            .u_star
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, us)| {
-                let ui = vel[i];
-                let mut a = [0.0, 0.0];
-                for p in nl.of(i) {
-                    let j = p.j as usize;
-                    if j == i {
-                        continue;
-                    }
-                    let r2 = p.r2();
-                    let f = (p.rx * p.rx + p.ry * p.ry) * p.fg / (r2 + eta2);
-                    let (du, muj) = if j < nf {
-                        ([ui[0] - vel[j][0], ui[1] - vel[j][1]], mu[j])
-                    } else {
-                        let w = j - nf;
-                        let beta = if no_slip {
-                            let n = normal[w];
-                            let di = (p.rx * n[0] + p.ry * n[1] - depth[w]).max(0.05 * dx);
-                            (1.0 + depth[w] / di).min(1.5)
-                        } else {
-                            1.0
-                        };
-                        (
-                            [beta * (ui[0] - vel[j][0]), beta * (ui[1] - vel[j][1])],
-                            mu[i],
-                        )
-                    };
-                    let c = v * (mu[i] + muj) / rho * f;
-                    a[0] += c * du[0];
-                    a[1] += c * du[1];
+        self.ws.u_star.par_iter_mut().enumerate().for_each(|(i, us)| {
+            let ui = vel[i];
+            let mut a = [0.0, 0.0];
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                if j == i {
+                    continue;
                 }
-                *us = [ui[0] + dt * (a[0] + body[0]), ui[1] + dt * (a[1] + body[1])];
-            });
+                let r2 = p.r2();
+                let f = (p.rx * p.rx + p.ry * p.ry) * p.fg / (r2 + eta2);
+                let (du, muj) = if j < nf {
+                    ([ui[0] - vel[j][0], ui[1] - vel[j][1]], mu[j])
+                } else {
+                    let w = j - nf;
+                    let beta = if no_slip {
+                        let n = normal[w];
+                        let di = (p.rx * n[0] + p.ry * n[1] - depth[w]).max(0.25 * dx);
+                        (1.0 + depth[w] / di).min(BETA_MAX)
+                    } else {
+                        1.0
+                    };
+                    ([beta * (ui[0] - vel[j][0]), beta * (ui[1] - vel[j][1])], mu[i])
+                };
+                let c = v * (mu[i] + muj) / rho * f;
+                a[0] += c * du[0];
+                a[1] += c * du[1];
+            }
+            *us = [ui[0] + dt * (a[0] + body[0]), ui[1] + dt * (a[1] + body[1])];
+        });
     }
 }

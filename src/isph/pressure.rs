@@ -22,11 +22,7 @@ impl Solver {
         if self.cfg.scheme == Scheme::Paper || !m.wall_hydrostatic {
             return [0.0, 0.0];
         }
-        let g = if m.gravity_outside_ppe {
-            self.cfg.gravity
-        } else {
-            [0.0, 0.0]
-        };
+        let g = if m.gravity_outside_ppe { self.cfg.gravity } else { [0.0, 0.0] };
         [g[0] - a_w[0], g[1] - a_w[1]]
     }
 
@@ -70,9 +66,7 @@ impl Solver {
             *len = 1 + nl
                 .of(i)
                 .iter()
-                .filter(|p| {
-                    (p.j as usize) < nf && p.j as usize != i && unknown[p.j as usize] != u32::MAX
-                })
+                .filter(|p| (p.j as usize) < nf && p.j as usize != i && unknown[p.j as usize] != u32::MAX)
                 .count();
         });
         let a = &mut self.matrix;
@@ -119,14 +113,10 @@ impl Solver {
                 }
             }
         });
-        a.col_idx
-            .par_iter_mut()
-            .zip(a.values.par_iter_mut())
-            .zip(ws.scratch2.par_iter())
-            .for_each(|((c, v), t)| {
-                *c = t[0] as u32;
-                *v = t[1];
-            });
+        a.col_idx.par_iter_mut().zip(a.values.par_iter_mut()).zip(ws.scratch2.par_iter()).for_each(|((c, v), t)| {
+            *c = t[0] as u32;
+            *v = t[1];
+        });
         // Right-hand side on the unknowns; the warm start is the previous pressure.
         ws.x.resize(n, 0.0);
         let rhs_full = &ws.rhs;
@@ -141,9 +131,7 @@ impl Solver {
             let mean = ws.scratch2.iter().map(|t| t[0]).sum::<f64>() / n.max(1) as f64;
             ws.scratch2.iter_mut().for_each(|t| t[0] -= mean);
         }
-        ws.x.iter_mut()
-            .zip(ws.scratch2.iter())
-            .for_each(|(x, t)| *x = t[1]);
+        ws.x.iter_mut().zip(ws.scratch2.iter()).for_each(|(x, t)| *x = t[1]);
         n
     }
 
@@ -155,32 +143,16 @@ impl Solver {
         ws.rhs_u.clear();
         ws.rhs_u.extend(ws.scratch2[..n].iter().map(|t| t[0]));
         let info = if n == 0 {
-            SolveInfo {
-                converged: true,
-                ..Default::default()
-            }
+            SolveInfo { converged: true, ..Default::default() }
         } else if self.cfg.scheme == Scheme::Paper {
             let p = &self.cfg.paper;
-            jacobi_relax(
-                &self.matrix,
-                &ws.rhs_u,
-                &mut ws.x,
-                p.jacobi_omega,
-                p.jacobi_sweeps,
-                self.cfg.solve.tol,
-            )
+            jacobi_relax(&self.matrix, &ws.rhs_u, &mut ws.x, p.jacobi_omega, p.jacobi_sweeps, self.cfg.solve.tol)
         } else {
-            self.psolver
-                .solve(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve)
-                .map_err(|e| e.to_string())?
+            self.psolver.solve(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve).map_err(|e| e.to_string())?
         };
         let (unknown, x) = (&ws.unknown, &ws.x);
         parts.p.par_iter_mut().enumerate().for_each(|(i, p)| {
-            *p = if unknown[i] == u32::MAX {
-                0.0
-            } else {
-                x[unknown[i] as usize]
-            };
+            *p = if unknown[i] == u32::MAX { 0.0 } else { x[unknown[i] as usize] };
         });
         Ok(info)
     }

@@ -29,11 +29,7 @@ impl Solver {
     /// (DESIGN.md §2.2 item 8); the paper's scheme uses 0.1·dx/V_max and 0.1·dx²/ν.
     pub fn choose_dt(&self, parts: &Particles, body_speed: f64) -> (f64, &'static str) {
         let nf = parts.nf;
-        let vmax = parts.vel[..nf]
-            .par_iter()
-            .map(|u| u[0] * u[0] + u[1] * u[1])
-            .reduce(|| 0.0, f64::max)
-            .sqrt();
+        let vmax = parts.vel[..nf].par_iter().map(|u| u[0] * u[0] + u[1] * u[1]).reduce(|| 0.0, f64::max).sqrt();
         let c = &self.cfg;
         let h = c.kernel.h;
         let nu = max_viscosity(&c.rheology, c.mu) / c.rho0;
@@ -62,33 +58,30 @@ impl Solver {
     }
 
     /// Advances fluid and bodies from t to t + dt.
-    pub fn step(
-        &mut self,
-        parts: &mut Particles,
-        bodies: &mut dyn Coupling,
-        t: f64,
-    ) -> Result<StepReport, StepError> {
+    pub fn step(&mut self, parts: &mut Particles, bodies: &mut dyn Coupling, t: f64) -> Result<StepReport, StepError> {
         self.resize(parts);
         let (dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
         if dt < self.cfg.time.dt_min {
-            return Err(StepError::TimeStepCollapse {
-                t,
-                dt,
-                limit: dt_limit,
-            });
+            return Err(StepError::TimeStepCollapse { t, dt, limit: dt_limit });
         }
-        let mut rep = StepReport {
-            dt,
-            dt_limit,
-            ..Default::default()
-        };
+        let mut rep = StepReport { dt, dt_limit, ..Default::default() };
         let mut times = std::mem::take(&mut self.times);
 
         // Boundary particles must sit at the bodies' pose before the neighbour search.
         timed(&mut times.boundaries, || bodies.update_boundaries(parts));
         timed(&mut times.neighbours, || {
+            // Put stray particles back before the search, so their pairs are exact.
+            let solids = std::mem::take(&mut self.cfg.solids);
+            let mut geoms: Vec<&crate::scene::geometry::SolidGeometry> = solids.iter().collect();
+            let mut vels = vec![[0.0, 0.0]; solids.len()];
+            for k in 0..bodies.bodies() {
+                geoms.push(bodies.geometry(k));
+                vels.push(bodies.velocity(k));
+            }
+            rep.reprojected = self.keep_out_of_solids(parts, &geoms, &vels);
+            drop(geoms);
+            self.cfg.solids = solids;
             self.build_neighbours(parts);
-            rep.reprojected = self.keep_out_of_solids(parts);
             let nf = parts.nf;
             self.ws.pos0.copy_from_slice(&parts.pos[..nf]);
             self.ws.vel0.copy_from_slice(&parts.vel[..nf]);
@@ -127,11 +120,7 @@ impl Solver {
         rep: &mut StepReport,
         times: &mut super::StageTimes,
     ) -> Result<(), StepError> {
-        let g = if self.cfg.modified.gravity_outside_ppe {
-            [0.0, 0.0]
-        } else {
-            self.cfg.gravity
-        };
+        let g = if self.cfg.modified.gravity_outside_ppe { [0.0, 0.0] } else { self.cfg.gravity };
         timed(&mut times.predict, || {
             self.update_viscosity(parts);
             self.predict(parts, dt, g);
@@ -161,12 +150,9 @@ impl Solver {
             self.update_viscosity(parts);
             self.predict(parts, dt, g);
             let (x0, us) = (&self.ws.pos0, &self.ws.u_star);
-            parts.pos[..nf]
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(i, x)| {
-                    *x = [x0[i][0] + dt * us[i][0], x0[i][1] + dt * us[i][1]];
-                });
+            parts.pos[..nf].par_iter_mut().enumerate().for_each(|(i, x)| {
+                *x = [x0[i][0] + dt * us[i][0], x0[i][1] + dt * us[i][1]];
+            });
         });
         // Step 3 happens at x**: a second neighbour search.
         timed(&mut times.neighbours, || self.build_neighbours(parts));
@@ -179,7 +165,9 @@ impl Solver {
         });
         rep.unknowns = timed(&mut times.pressure_assemble, || self.assemble_ppe(parts));
         if rep.unknowns == nf {
-            rep.diagnostic = Some("no free-surface particle (ρ* ≥ βρ0 everywhere): the PPE has no Dirichlet row and is singular".into());
+            rep.diagnostic = Some(
+                "no free-surface particle (ρ* ≥ βρ0 everywhere): the PPE has no Dirichlet row and is singular".into(),
+            );
         }
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
@@ -196,12 +184,7 @@ impl Solver {
     }
 
     /// Stops the run at the first non-finite or runaway value, naming the particle.
-    fn check_finite(
-        &self,
-        parts: &Particles,
-        t: f64,
-        rep: &mut StepReport,
-    ) -> Result<(), StepError> {
+    fn check_finite(&self, parts: &Particles, t: f64, rep: &mut StepReport) -> Result<(), StepError> {
         let nf = parts.nf;
         let limit = self.cfg.time.max_speed;
         let (imax, vmax2) = parts.vel[..nf]
@@ -222,9 +205,7 @@ impl Solver {
                 },
             );
         rep.max_speed = vmax2.sqrt();
-        let bad_pos = parts.pos[..nf]
-            .par_iter()
-            .position_first(|x| !(x[0].is_finite() && x[1].is_finite()));
+        let bad_pos = parts.pos[..nf].par_iter().position_first(|x| !(x[0].is_finite() && x[1].is_finite()));
         if rep.max_speed > limit || bad_pos.is_some() {
             let i = bad_pos.unwrap_or(imax);
             return Err(StepError::BlowUp {

@@ -109,31 +109,21 @@ impl Solver {
         let flags = &parts.flag;
         let gc = &ws.grad_c;
         let nf = parts.nf;
-        ws.normal
-            .par_iter_mut()
-            .zip(ws.near_surface.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (n, near))| {
-                let mut acc = [0.0, 0.0];
-                let mut any = false;
-                for p in nl.of(i) {
-                    let j = p.j as usize;
-                    if j < nf && flags[j] == SurfaceFlag::Surface {
-                        any = true;
-                        let l = (gc[j][0] * gc[j][0] + gc[j][1] * gc[j][1])
-                            .sqrt()
-                            .max(1e-30);
-                        acc[0] -= p.w * gc[j][0] / l;
-                        acc[1] -= p.w * gc[j][1] / l;
-                    }
+        ws.normal.par_iter_mut().zip(ws.near_surface.par_iter_mut()).enumerate().for_each(|(i, (n, near))| {
+            let mut acc = [0.0, 0.0];
+            let mut any = false;
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                if j < nf && flags[j] == SurfaceFlag::Surface {
+                    any = true;
+                    let l = (gc[j][0] * gc[j][0] + gc[j][1] * gc[j][1]).sqrt().max(1e-30);
+                    acc[0] -= p.w * gc[j][0] / l;
+                    acc[1] -= p.w * gc[j][1] / l;
                 }
-                let l = (acc[0] * acc[0] + acc[1] * acc[1]).sqrt();
-                *near = any;
-                *n = if l > 0.0 {
-                    [acc[0] / l, acc[1] / l]
-                } else {
-                    [0.0, 0.0]
-                };
-            });
+            }
+            let l = (acc[0] * acc[0] + acc[1] * acc[1]).sqrt();
+            *near = any;
+            *n = if l > 0.0 { [acc[0] / l, acc[1] / l] } else { [0.0, 0.0] };
+        });
     }
 }

@@ -52,11 +52,7 @@ pub(crate) fn inverse_diagonal(a: &CsrMatrix, out: &mut Vec<f64>) {
     a.diagonal(out);
     out.par_chunks_mut(ROW_CHUNK).for_each(|c| {
         for d in c {
-            *d = if *d > 0.0 && d.is_finite() {
-                1.0 / *d
-            } else {
-                0.0
-            };
+            *d = if *d > 0.0 && d.is_finite() { 1.0 / *d } else { 0.0 };
         }
     });
 }
@@ -110,11 +106,7 @@ pub(crate) fn pcg(
     let nf = |iterations| SolveError::NotFinite { iterations };
     let mut rel = true_rel(a, b, x, r, bnorm).map_err(|_| nf(0))?;
     if rel <= tol {
-        return Ok(Outcome {
-            iterations: 0,
-            rel,
-            converged: true,
-        });
+        return Ok(Outcome { iterations: 0, rel, converged: true });
     }
     let mut rz = m.apply_dot(r, z);
     ops::copy(z, p);
@@ -127,16 +119,9 @@ pub(crate) fn pcg(
             // p ∈ null(A) or M not SPD: no further progress is possible.
             rel = true_rel(a, b, x, r, bnorm).map_err(|_| nf(it))?;
             if rel <= tol {
-                return Ok(Outcome {
-                    iterations: it - 1,
-                    rel,
-                    converged: true,
-                });
+                return Ok(Outcome { iterations: it - 1, rel, converged: true });
             }
-            return Err(SolveError::Breakdown {
-                iterations: it - 1,
-                relative_residual: rel,
-            });
+            return Err(SolveError::Breakdown { iterations: it - 1, relative_residual: rel });
         }
         let alpha = rz / pq;
         let rr = ops::cg_update(alpha, p, q, x, r);
@@ -146,11 +131,7 @@ pub(crate) fn pcg(
         if rr.sqrt() / bnorm <= tol || it == max_iter {
             rel = true_rel(a, b, x, r, bnorm).map_err(|_| nf(it))?;
             if rel <= tol {
-                return Ok(Outcome {
-                    iterations: it,
-                    rel,
-                    converged: true,
-                });
+                return Ok(Outcome { iterations: it, rel, converged: true });
             }
             if it == max_iter {
                 break;
@@ -165,11 +146,7 @@ pub(crate) fn pcg(
         rz = rz_new;
         ops::xpby(z, beta, p);
     }
-    Ok(Outcome {
-        iterations: max_iter,
-        rel,
-        converged: false,
-    })
+    Ok(Outcome { iterations: max_iter, rel, converged: false })
 }
 
 /// Right-preconditioned BiCGSTAB (Saad Alg. 7.7). `x` is the initial guess.
@@ -184,35 +161,17 @@ pub(crate) fn bicgstab(
     w: &mut KrylovWork,
 ) -> Result<Outcome, SolveError> {
     let n = a.nrows;
-    for v in [
-        &mut w.r,
-        &mut w.z,
-        &mut w.p,
-        &mut w.q,
-        &mut w.rhat,
-        &mut w.phat,
-        &mut w.shat,
-        &mut w.t,
-    ] {
+    for v in [&mut w.r, &mut w.z, &mut w.p, &mut w.q, &mut w.rhat, &mut w.phat, &mut w.shat, &mut w.t] {
         ensure_len(v, n);
     }
     // z holds v = A p̂; q is unused here.
-    let (r, v, p, rhat) = (
-        &mut w.r[..n],
-        &mut w.z[..n],
-        &mut w.p[..n],
-        &mut w.rhat[..n],
-    );
+    let (r, v, p, rhat) = (&mut w.r[..n], &mut w.z[..n], &mut w.p[..n], &mut w.rhat[..n]);
     let (phat, shat, t) = (&mut w.phat[..n], &mut w.shat[..n], &mut w.t[..n]);
     let bnorm = ops::norm2(b);
     let nf = |iterations| SolveError::NotFinite { iterations };
     let mut rel = true_rel(a, b, x, r, bnorm).map_err(|_| nf(0))?;
     if rel <= tol {
-        return Ok(Outcome {
-            iterations: 0,
-            rel,
-            converged: true,
-        });
+        return Ok(Outcome { iterations: 0, rel, converged: true });
     }
     let mut restart = true;
     let (mut rho_old, mut alpha, mut omega) = (1.0, 1.0, 1.0);
@@ -275,20 +234,12 @@ pub(crate) fn bicgstab(
         }
         rel = true_rel(a, b, x, r, bnorm).map_err(|_| nf(it))?;
         if rel <= tol {
-            return Ok(Outcome {
-                iterations: it,
-                rel,
-                converged: true,
-            });
+            return Ok(Outcome { iterations: it, rel, converged: true });
         }
         restart = true;
     }
     rel = true_rel(a, b, x, r, bnorm).map_err(|_| nf(max_iter))?;
-    Ok(Outcome {
-        iterations: max_iter,
-        rel,
-        converged: rel <= tol,
-    })
+    Ok(Outcome { iterations: max_iter, rel, converged: rel <= tol })
 }
 
 /// `p = r + β (p − ω v)`.

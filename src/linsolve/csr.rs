@@ -29,12 +29,7 @@ pub struct CsrMatrix {
 impl CsrMatrix {
     /// Empty 0×0 matrix, meant to be filled (and refilled) by the caller.
     pub fn new() -> Self {
-        CsrMatrix {
-            nrows: 0,
-            row_ptr: vec![0],
-            col_idx: Vec::new(),
-            values: Vec::new(),
-        }
+        CsrMatrix { nrows: 0, row_ptr: vec![0], col_idx: Vec::new(), values: Vec::new() }
     }
 
     /// Back to 0×0 while keeping every buffer's capacity, so a matrix that is
@@ -182,21 +177,19 @@ impl CsrMatrix {
     /// Diagonal entries (0 where a row stores none; duplicates are summed).
     pub fn diagonal(&self, out: &mut [f64]) {
         assert_eq!(out.len(), self.nrows);
-        out.par_chunks_mut(ROW_CHUNK)
-            .enumerate()
-            .for_each(|(c, oc)| {
-                let r0 = c * ROW_CHUNK;
-                for (k, o) in oc.iter_mut().enumerate() {
-                    let i = r0 + k;
-                    let mut d = 0.0;
-                    for p in self.row_ptr[i]..self.row_ptr[i + 1] {
-                        if self.col_idx[p] as usize == i {
-                            d += self.values[p];
-                        }
+        out.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, oc)| {
+            let r0 = c * ROW_CHUNK;
+            for (k, o) in oc.iter_mut().enumerate() {
+                let i = r0 + k;
+                let mut d = 0.0;
+                for p in self.row_ptr[i]..self.row_ptr[i + 1] {
+                    if self.col_idx[p] as usize == i {
+                        d += self.values[p];
                     }
-                    *o = d;
                 }
-            });
+                *o = d;
+            }
+        });
     }
 
     /// Value of entry (i, j), 0 if not stored. Binary search when the row is
@@ -210,31 +203,24 @@ impl CsrMatrix {
                 Err(_) => 0.0,
             }
         } else {
-            cols.iter()
-                .zip(&self.values[s..e])
-                .filter(|(c, _)| **c as usize == j)
-                .map(|(_, v)| *v)
-                .sum()
+            cols.iter().zip(&self.values[s..e]).filter(|(c, _)| **c as usize == j).map(|(_, v)| *v).sum()
         }
     }
 
     /// True when |a_ij − a_ji| ≤ tol · max(|a_ij|, |a_ji|, tiny) for every
     /// stored entry, i.e. `tol` is relative. O(nnz log(row length)).
     pub fn is_symmetric(&self, tol: f64) -> bool {
-        (0..self.nrows)
-            .into_par_iter()
-            .with_min_len(ROW_CHUNK)
-            .all(|i| {
-                (self.row_ptr[i]..self.row_ptr[i + 1]).all(|p| {
-                    let j = self.col_idx[p] as usize;
-                    if j == i {
-                        return true;
-                    }
-                    let aij = self.get(i, j);
-                    let aji = self.get(j, i);
-                    (aij - aji).abs() <= tol * aij.abs().max(aji.abs()).max(f64::MIN_POSITIVE)
-                })
+        (0..self.nrows).into_par_iter().with_min_len(ROW_CHUNK).all(|i| {
+            (self.row_ptr[i]..self.row_ptr[i + 1]).all(|p| {
+                let j = self.col_idx[p] as usize;
+                if j == i {
+                    return true;
+                }
+                let aij = self.get(i, j);
+                let aji = self.get(j, i);
+                (aij - aji).abs() <= tol * aij.abs().max(aji.abs()).max(f64::MIN_POSITIVE)
             })
+        })
     }
 
     /// Dense row-major copy (tests and the coarsest AMG level).

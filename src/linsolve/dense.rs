@@ -117,10 +117,7 @@ impl DenseFactor {
         let n = self.n;
         let f = &mut self.f;
         self.rank_deficiency = 0;
-        let scale = f
-            .iter()
-            .fold(0.0f64, |m, v| m.max(v.abs()))
-            .max(f64::MIN_POSITIVE);
+        let scale = f.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
         for k in 0..n {
             let mut piv = k;
             for i in (k + 1)..n {
@@ -268,7 +265,7 @@ mod tests {
     #[test]
     fn singular_consistent_system_gets_a_particular_solution() {
         let a = lap1d(20, false);
-        assert!(dense_solve(&a, &vec![1.0; 20]).is_none());
+        assert!(dense_solve(&a, &[1.0; 20]).is_none());
         let mut b: Vec<f64> = (0..20).map(|i| (i as f64).cos()).collect();
         let mean = b.iter().sum::<f64>() / 20.0;
         b.iter_mut().for_each(|v| *v -= mean);

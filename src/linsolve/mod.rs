@@ -24,6 +24,7 @@
 
 pub mod amg;
 pub mod cg;
+mod coarsen;
 pub mod csr;
 pub mod dense;
 pub mod ops;
@@ -131,25 +132,16 @@ pub struct SolveInfo {
 #[derive(Debug, thiserror::Error)]
 pub enum SolveError {
     #[error("linear solver did not converge in {iterations} iterations (relative residual {relative_residual:.3e})")]
-    NoConvergence {
-        iterations: usize,
-        relative_residual: f64,
-    },
+    NoConvergence { iterations: usize, relative_residual: f64 },
     #[error("non-finite value (NaN/inf) in the linear solve after {iterations} iterations")]
     NotFinite { iterations: usize },
     #[error("dimension mismatch: matrix has {rows} rows (well-formed: {well_formed}), b has {b_len}, x has {x_len}")]
-    DimensionMismatch {
-        rows: usize,
-        b_len: usize,
-        x_len: usize,
-        well_formed: bool,
-    },
+    DimensionMismatch { rows: usize, b_len: usize, x_len: usize, well_formed: bool },
     /// CG found pᵀAp ≤ 0 or rᵀz ≤ 0: matrix or preconditioner not positive definite.
-    #[error("Krylov breakdown after {iterations} iterations (relative residual {relative_residual:.3e}): matrix not SPD?")]
-    Breakdown {
-        iterations: usize,
-        relative_residual: f64,
-    },
+    #[error(
+        "Krylov breakdown after {iterations} iterations (relative residual {relative_residual:.3e}): matrix not SPD?"
+    )]
+    Breakdown { iterations: usize, relative_residual: f64 },
 }
 
 /// Reusable scratch + preconditioner hierarchy: allocate once, reuse every
@@ -195,13 +187,7 @@ impl PressureSolver {
     /// reported residual is the true one, recomputed after the iteration.
     /// The preconditioner is rebuilt on every call (the matrix changes every
     /// time step).
-    pub fn solve(
-        &mut self,
-        a: &CsrMatrix,
-        b: &[f64],
-        x: &mut [f64],
-        p: &SolveParams,
-    ) -> Result<SolveInfo, SolveError> {
+    pub fn solve(&mut self, a: &CsrMatrix, b: &[f64], x: &mut [f64], p: &SolveParams) -> Result<SolveInfo, SolveError> {
         let n = a.nrows;
         if !a.is_well_formed() || b.len() != n || x.len() != n {
             return Err(SolveError::DimensionMismatch {
@@ -217,10 +203,7 @@ impl PressureSolver {
         }
         if ops::norm2(b) == 0.0 {
             ops::zero(x);
-            self.last = SolveInfo {
-                converged: true,
-                ..SolveInfo::default()
-            };
+            self.last = SolveInfo { converged: true, ..SolveInfo::default() };
             return Ok(self.last);
         }
         let t0 = Instant::now();
@@ -234,16 +217,11 @@ impl PressureSolver {
         let mut amg;
         let m: &mut dyn Precond = match p.preconditioner {
             Preconditioner::Jacobi => {
-                jac = JacobiPrecond {
-                    inv_diag: &self.inv_diag,
-                };
+                jac = JacobiPrecond { inv_diag: &self.inv_diag };
                 &mut jac
             }
             Preconditioner::Amg => {
-                amg = AmgPrecond {
-                    h: &mut self.amg,
-                    a,
-                };
+                amg = AmgPrecond { h: &mut self.amg, a };
                 &mut amg
             }
         };
@@ -262,10 +240,7 @@ impl PressureSolver {
                 if o.converged {
                     Ok(self.last)
                 } else {
-                    Err(SolveError::NoConvergence {
-                        iterations: o.iterations,
-                        relative_residual: o.rel,
-                    })
+                    Err(SolveError::NoConvergence { iterations: o.iterations, relative_residual: o.rel })
                 }
             }
             Err(e) => {
@@ -274,14 +249,8 @@ impl PressureSolver {
                         self.last.iterations = iterations;
                         self.last.relative_residual = f64::NAN;
                     }
-                    SolveError::Breakdown {
-                        iterations,
-                        relative_residual,
-                    }
-                    | SolveError::NoConvergence {
-                        iterations,
-                        relative_residual,
-                    } => {
+                    SolveError::Breakdown { iterations, relative_residual }
+                    | SolveError::NoConvergence { iterations, relative_residual } => {
                         self.last.iterations = iterations;
                         self.last.relative_residual = relative_residual;
                     }
@@ -304,10 +273,7 @@ impl PressureSolver {
     ) -> SolveInfo {
         let t0 = Instant::now();
         let n = a.nrows;
-        assert!(
-            b.len() == n && x.len() == n,
-            "jacobi_relax: dimension mismatch"
-        );
+        assert!(b.len() == n && x.len() == n, "jacobi_relax: dimension mismatch");
         cg::inverse_diagonal(a, &mut self.inv_diag);
         ops::ensure_len(&mut self.relax, n);
         let r = &mut self.relax[..n];
@@ -341,13 +307,6 @@ impl PressureSolver {
 /// (used by the "Paper" scheme, which relaxes instead of solving). Non-finite
 /// input shows up as a NaN residual with `converged == false`. Allocates its
 /// scratch; use [`PressureSolver::jacobi_relax`] in a time loop.
-pub fn jacobi_relax(
-    a: &CsrMatrix,
-    b: &[f64],
-    x: &mut [f64],
-    omega: f64,
-    sweeps: usize,
-    tol: f64,
-) -> SolveInfo {
+pub fn jacobi_relax(a: &CsrMatrix, b: &[f64], x: &mut [f64], omega: f64, sweeps: usize, tol: f64) -> SolveInfo {
     PressureSolver::new().jacobi_relax(a, b, x, omega, sweeps, tol)
 }

@@ -28,11 +28,7 @@ where
     let cs = chunk_size(n);
     let nch = n.div_ceil(cs);
     let mut parts = [0.0f64; MAX_PARTS];
-    parts[..nch]
-        .par_iter_mut()
-        .zip(out.par_chunks_mut(cs))
-        .enumerate()
-        .for_each(|(c, (p, oc))| *p = f(c * cs, oc));
+    parts[..nch].par_iter_mut().zip(out.par_chunks_mut(cs)).enumerate().for_each(|(c, (p, oc))| *p = f(c * cs, oc));
     parts[..nch].iter().sum()
 }
 
@@ -44,10 +40,7 @@ where
     let cs = chunk_size(n);
     let nch = n.div_ceil(cs);
     let mut parts = [0.0f64; MAX_PARTS];
-    parts[..nch]
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(c, p)| *p = f(c * cs, ((c + 1) * cs).min(n)));
+    parts[..nch].par_iter_mut().enumerate().for_each(|(c, p)| *p = f(c * cs, ((c + 1) * cs).min(n)));
     parts[..nch].iter().sum()
 }
 
@@ -84,9 +77,7 @@ pub fn norm2(a: &[f64]) -> f64 {
 
 /// `y = x`.
 pub(crate) fn copy(x: &[f64], y: &mut [f64]) {
-    y.par_chunks_mut(MIN_CHUNK)
-        .zip(x.par_chunks(MIN_CHUNK))
-        .for_each(|(yc, xc)| yc.copy_from_slice(xc));
+    y.par_chunks_mut(MIN_CHUNK).zip(x.par_chunks(MIN_CHUNK)).for_each(|(yc, xc)| yc.copy_from_slice(xc));
 }
 
 /// `y = 0`.
@@ -110,13 +101,11 @@ pub(crate) fn diag_scale_dot(a: &[f64], x: &[f64], y: &mut [f64]) -> f64 {
 
 /// `y += a x`.
 pub(crate) fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
-    y.par_chunks_mut(MIN_CHUNK)
-        .zip(x.par_chunks(MIN_CHUNK))
-        .for_each(|(yc, xc)| {
-            for (yi, xi) in yc.iter_mut().zip(xc) {
-                *yi += a * xi;
-            }
-        });
+    y.par_chunks_mut(MIN_CHUNK).zip(x.par_chunks(MIN_CHUNK)).for_each(|(yc, xc)| {
+        for (yi, xi) in yc.iter_mut().zip(xc) {
+            *yi += a * xi;
+        }
+    });
 }
 
 /// `x += ω d ∘ r` (a Jacobi correction).
@@ -131,13 +120,11 @@ pub(crate) fn axpy_diag(omega: f64, d: &[f64], r: &[f64], x: &mut [f64]) {
 
 /// `p = z + β p` (CG search-direction update).
 pub(crate) fn xpby(z: &[f64], beta: f64, p: &mut [f64]) {
-    p.par_chunks_mut(MIN_CHUNK)
-        .zip(z.par_chunks(MIN_CHUNK))
-        .for_each(|(pc, zc)| {
-            for (pi, zi) in pc.iter_mut().zip(zc) {
-                *pi = zi + beta * *pi;
-            }
-        });
+    p.par_chunks_mut(MIN_CHUNK).zip(z.par_chunks(MIN_CHUNK)).for_each(|(pc, zc)| {
+        for (pi, zi) in pc.iter_mut().zip(zc) {
+            *pi = zi + beta * *pi;
+        }
+    });
 }
 
 /// CG update `x += α p`, `r −= α q` fused into one pass; returns ‖r‖₂².
@@ -146,11 +133,8 @@ pub(crate) fn cg_update(alpha: f64, p: &[f64], q: &[f64], x: &mut [f64], r: &mut
     let cs = chunk_size(n);
     let nch = n.div_ceil(cs);
     let mut parts = [0.0f64; MAX_PARTS];
-    parts[..nch]
-        .par_iter_mut()
-        .zip(x.par_chunks_mut(cs).zip(r.par_chunks_mut(cs)))
-        .enumerate()
-        .for_each(|(c, (part, (xc, rc)))| {
+    parts[..nch].par_iter_mut().zip(x.par_chunks_mut(cs).zip(r.par_chunks_mut(cs))).enumerate().for_each(
+        |(c, (part, (xc, rc)))| {
             let s = c * cs;
             let mut acc = 0.0;
             for k in 0..xc.len() {
@@ -160,14 +144,14 @@ pub(crate) fn cg_update(alpha: f64, p: &[f64], q: &[f64], x: &mut [f64], r: &mut
                 acc += v * v;
             }
             *part = acc;
-        });
+        },
+    );
     parts[..nch].iter().sum()
 }
 
 /// True when every entry is finite (parallel, short-circuiting).
 pub(crate) fn all_finite(x: &[f64]) -> bool {
-    x.par_chunks(MIN_CHUNK)
-        .all(|c| c.iter().all(|v| v.is_finite()))
+    x.par_chunks(MIN_CHUNK).all(|c| c.iter().all(|v| v.is_finite()))
 }
 
 /// Grows `v` to length `n` (zero-filled where new) without ever shrinking its
@@ -183,22 +167,10 @@ mod tests {
     #[test]
     fn dot_is_deterministic_across_thread_counts() {
         let n = 300_001;
-        let a: Vec<f64> = (0..n)
-            .map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.37)
-            .collect();
-        let b: Vec<f64> = (0..n)
-            .map(|i| ((i * 104729) % 997) as f64 * 1e-2 + 1e-9)
-            .collect();
-        let d1 = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap()
-            .install(|| dot(&a, &b));
-        let d3 = rayon::ThreadPoolBuilder::new()
-            .num_threads(3)
-            .build()
-            .unwrap()
-            .install(|| dot(&a, &b));
+        let a: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1000) as f64 * 1e-3 - 0.37).collect();
+        let b: Vec<f64> = (0..n).map(|i| ((i * 104729) % 997) as f64 * 1e-2 + 1e-9).collect();
+        let d1 = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| dot(&a, &b));
+        let d3 = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap().install(|| dot(&a, &b));
         assert_eq!(d1.to_bits(), d3.to_bits());
         let exact: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
         assert!((d1 - exact).abs() <= 1e-10 * exact.abs());

@@ -122,14 +122,7 @@ fn add_scaled(omega: f64, dinv: &[f64], r: &[f64], x: &mut [f64]) {
 
 /// One hybrid Gauss–Seidel sweep (forward, or backward when `reverse`).
 /// `old` receives a copy of x so that rows outside a chunk read frozen values.
-fn hybrid_gs(
-    a: &CsrMatrix,
-    dinv: &[f64],
-    b: &[f64],
-    x: &mut [f64],
-    old: &mut [f64],
-    reverse: bool,
-) {
+fn hybrid_gs(a: &CsrMatrix, dinv: &[f64], b: &[f64], x: &mut [f64], old: &mut [f64], reverse: bool) {
     ops::copy(x, old);
     let old = &*old;
     x.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, xc)| {

@@ -6,10 +6,7 @@ use super::csr::CsrMatrix;
 pub struct Lcg(pub u64);
 impl Lcg {
     pub fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -84,10 +81,7 @@ pub fn sph_laplacian(nx: usize, ny: usize, seed: u64, dirichlet: bool) -> CsrMat
     let unknown = |p: usize| !dirichlet || p < nx * ny;
     let nu = if dirichlet { nx * ny } else { np };
     // Cell list with cell size = radius.
-    let (cx, cy) = (
-        (nx as f64 / rad).ceil() as usize + 2,
-        (nyt as f64 / rad).ceil() as usize + 2,
-    );
+    let (cx, cy) = ((nx as f64 / rad).ceil() as usize + 2, (nyt as f64 / rad).ceil() as usize + 2);
     let cell = |x: f64, y: f64| (((x + rad) / rad) as usize, ((y + rad) / rad) as usize);
     let mut cells: Vec<Vec<usize>> = vec![Vec::new(); cx * cy];
     for (p, &(x, y)) in pos.iter().enumerate() {
@@ -148,7 +142,5 @@ pub fn convection_diffusion(n: usize, c: f64) -> CsrMatrix {
 /// Smooth-ish deterministic right-hand side.
 pub fn rhs(n: usize, seed: u64) -> Vec<f64> {
     let mut rng = Lcg(seed);
-    (0..n)
-        .map(|i| (i as f64 * 0.01).sin() + rng.next_f64() - 0.5)
-        .collect()
+    (0..n).map(|i| (i as f64 * 0.01).sin() + rng.next_f64() - 0.5).collect()
 }

@@ -4,32 +4,20 @@ use super::testmats::*;
 use super::*;
 
 fn params(pc: Preconditioner, method: Method, tol: f64) -> SolveParams {
-    SolveParams {
-        tol,
-        method,
-        preconditioner: pc,
-        ..SolveParams::default()
-    }
+    SolveParams { tol, method, preconditioner: pc, ..SolveParams::default() }
 }
 
 /// Independent residual check with a plain spmv.
 fn rel_residual(a: &CsrMatrix, b: &[f64], x: &[f64]) -> f64 {
     let mut ax = vec![0.0; b.len()];
     a.spmv(x, &mut ax);
-    let num: f64 = ax
-        .iter()
-        .zip(b)
-        .map(|(p, q)| (p - q) * (p - q))
-        .sum::<f64>()
-        .sqrt();
+    let num: f64 = ax.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
     num / b.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 fn solve(a: &CsrMatrix, b: &[f64], p: &SolveParams) -> (Vec<f64>, SolveInfo) {
     let mut x = vec![0.0; b.len()];
-    let info = PressureSolver::new()
-        .solve(a, b, &mut x, p)
-        .expect("solve failed");
+    let info = PressureSolver::new().solve(a, b, &mut x, p).expect("solve failed");
     (x, info)
 }
 
@@ -42,10 +30,7 @@ fn grid_pcg_jacobi_and_amg_converge() {
         let (x, info) = solve(&a, &b, &params(pc, Method::Cg, 1e-6));
         let rr = rel_residual(&a, &b, &x);
         assert!(info.converged && rr <= 1e-6, "{pc:?}: {info:?} true {rr}");
-        assert!(
-            (rr - info.relative_residual).abs() <= 1e-3 * rr + 1e-15,
-            "reported residual must be the true one"
-        );
+        assert!((rr - info.relative_residual).abs() <= 1e-3 * rr + 1e-15, "reported residual must be the true one");
     }
 }
 
@@ -59,13 +44,7 @@ fn grid_matches_dense_solve() {
         let mut p = params(pc, Method::Cg, 1e-13);
         p.amg.max_coarse = 20; // force a real hierarchy on this small grid
         let (x, _) = solve(&a, &b, &p);
-        let err = x
-            .iter()
-            .zip(&xd)
-            .map(|(u, v)| (u - v) * (u - v))
-            .sum::<f64>()
-            .sqrt()
-            / nd;
+        let err = x.iter().zip(&xd).map(|(u, v)| (u - v) * (u - v)).sum::<f64>().sqrt() / nd;
         assert!(err <= 1e-8, "{pc:?}: relative error {err}");
     }
 }
@@ -86,8 +65,7 @@ fn sph_iterations(side: usize, pc: Preconditioner, sm: Smoother) -> (usize, Solv
 fn sph_amg_iterations_stay_flat() {
     let mut its = Vec::new();
     for side in [32, 64, 128, 256] {
-        let (n, info, lev) =
-            sph_iterations(side, Preconditioner::Amg, AmgParams::default().smoother);
+        let (n, info, lev) = sph_iterations(side, Preconditioner::Amg, AmgParams::default().smoother);
         eprintln!(
             "SPH n={n:6} AMG-PCG its={:3} levels={lev} setup={:.4}s solve={:.4}s",
             info.iterations, info.setup_s, info.solve_s
@@ -100,14 +78,26 @@ fn sph_amg_iterations_stay_flat() {
 
 #[test]
 fn all_smoothers_converge_on_sph() {
-    for sm in [
-        Smoother::Jacobi,
-        Smoother::Chebyshev,
-        Smoother::SymGaussSeidel,
-    ] {
+    for sm in [Smoother::Jacobi, Smoother::Chebyshev, Smoother::SymGaussSeidel] {
         let (_, info, _) = sph_iterations(64, Preconditioner::Amg, sm);
         eprintln!("smoother {sm:?}: {} its", info.iterations);
         assert!(info.iterations < 60, "{sm:?}: {info:?}");
+    }
+}
+
+#[test]
+fn amg_is_robust_to_strength_threshold() {
+    // Too large a θ for the stencil must not make nodes drop out of the
+    // coarse space (that once cost 20× more iterations).
+    for a in [grid_laplacian(96, true), sph_laplacian(96, 96, 21, true)] {
+        let b = rhs(a.nrows, 12);
+        for th in [0.0, 0.04, 0.08, 0.15, 0.25, 0.5] {
+            let mut p = params(Preconditioner::Amg, Method::Cg, 1e-6);
+            p.amg.strength_threshold = th;
+            let (x, info) = solve(&a, &b, &p);
+            assert!(rel_residual(&a, &b, &x) <= 1e-6);
+            assert!(info.iterations <= 40, "theta {th}: {info:?}");
+        }
     }
 }
 
@@ -138,18 +128,11 @@ fn warm_start_takes_fewer_iterations() {
         let mut s = PressureSolver::new();
         let mut x = vec![0.0; a.nrows];
         let cold = s.solve(&a, &b, &mut x, &p).unwrap();
-        let b2: Vec<f64> = b
-            .iter()
-            .enumerate()
-            .map(|(i, v)| v * (1.0 + 1e-3 * ((i % 7) as f64 - 3.0)))
-            .collect();
+        let b2: Vec<f64> = b.iter().enumerate().map(|(i, v)| v * (1.0 + 1e-3 * ((i % 7) as f64 - 3.0))).collect();
         let warm = s.solve(&a, &b2, &mut x, &p).unwrap();
         assert!(rel_residual(&a, &b2, &x) <= 1e-6);
         eprintln!("{pc:?}: cold {} warm {}", cold.iterations, warm.iterations);
-        assert!(
-            warm.iterations < cold.iterations,
-            "{pc:?}: cold {cold:?} warm {warm:?}"
-        );
+        assert!(warm.iterations < cold.iterations, "{pc:?}: cold {cold:?} warm {warm:?}");
     }
 }
 
@@ -164,16 +147,10 @@ fn zero_rhs_nan_and_max_iter() {
 
     let mut b = rhs(a.nrows, 7);
     b[17] = f64::NAN;
-    assert!(matches!(
-        s.solve(&a, &b, &mut x, &p),
-        Err(SolveError::NotFinite { .. })
-    ));
+    assert!(matches!(s.solve(&a, &b, &mut x, &p), Err(SolveError::NotFinite { .. })));
     let mut x = vec![0.0; a.nrows];
     x[3] = f64::INFINITY;
-    assert!(matches!(
-        s.solve(&a, &rhs(a.nrows, 7), &mut x, &p),
-        Err(SolveError::NotFinite { .. })
-    ));
+    assert!(matches!(s.solve(&a, &rhs(a.nrows, 7), &mut x, &p), Err(SolveError::NotFinite { .. })));
 
     let b = rhs(a.nrows, 7);
     for method in [Method::Cg, Method::BiCgStab] {
@@ -186,10 +163,7 @@ fn zero_rhs_nan_and_max_iter() {
             ..SolveParams::default()
         };
         match s.solve(&a, &b, &mut x, &p) {
-            Err(SolveError::NoConvergence {
-                iterations,
-                relative_residual,
-            }) => {
+            Err(SolveError::NoConvergence { iterations, relative_residual }) => {
                 assert_eq!(iterations, 3);
                 let rr = rel_residual(&a, &b, &x);
                 assert!((relative_residual - rr).abs() <= 1e-9 * rr && rr > 1e-12);
@@ -198,10 +172,7 @@ fn zero_rhs_nan_and_max_iter() {
         }
     }
     let mut x = vec![0.0; 3];
-    assert!(matches!(
-        s.solve(&a, &b, &mut x, &p),
-        Err(SolveError::DimensionMismatch { .. })
-    ));
+    assert!(matches!(s.solve(&a, &b, &mut x, &p), Err(SolveError::DimensionMismatch { .. })));
 }
 
 #[test]
@@ -222,17 +193,11 @@ fn deterministic_across_thread_counts() {
     let a = sph_laplacian(150, 150, 13, true);
     let b = rhs(a.nrows, 9);
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut x = vec![0.0; a.nrows];
-                let i = PressureSolver::new()
-                    .solve(&a, &b, &mut x, &SolveParams::default())
-                    .unwrap();
-                (x, i.iterations)
-            })
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let mut x = vec![0.0; a.nrows];
+            let i = PressureSolver::new().solve(&a, &b, &mut x, &SolveParams::default()).unwrap();
+            (x, i.iterations)
+        })
     };
     let (x1, i1) = run(1);
     let (x3, i3) = run(3);
@@ -280,17 +245,14 @@ fn bench_table() {
         .map(|v| v.split(',').map(|t| t.parse().unwrap()).collect())
         .unwrap_or(vec![32, 64, 128, 256, 512]);
     for (name, make) in [
-        (
-            "grid",
-            (|s: usize| grid_laplacian(s, true)) as fn(usize) -> CsrMatrix,
-        ),
+        ("grid", (|s: usize| grid_laplacian(s, true)) as fn(usize) -> CsrMatrix),
         ("sph", |s: usize| sph_laplacian(s, s, 7, true)),
     ] {
         for &side in &sizes {
             let a = make(side);
             let b = rhs(a.nrows, 3);
             for pc in [Preconditioner::Jacobi, Preconditioner::Amg] {
-                let p = params(pc, Method::Cg, 1e-6);
+                let p = SolveParams { max_iter: 100_000, ..params(pc, Method::Cg, 1e-6) };
                 let mut s = PressureSolver::new();
                 let mut x = vec![0.0; a.nrows];
                 s.solve(&a, &b, &mut x, &p).unwrap(); // warm-up: buffers allocated
@@ -306,41 +268,12 @@ fn bench_table() {
                     i.solve_s,
                     i.setup_s + i.solve_s,
                     i.relative_residual,
-                    if pc == Preconditioner::Amg { format!(" levels={lv:?} phases={:.4?}", s.amg().phase_s) } else { String::new() }
-                );
-            }
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn tune() {
-    let a = sph_laplacian(256, 256, 7, true);
-    let b = rhs(a.nrows, 3);
-    for sm in [
-        Smoother::Jacobi,
-        Smoother::Chebyshev,
-        Smoother::SymGaussSeidel,
-    ] {
-        for nu in [1, 2] {
-            for theta in [0.04, 0.08, 0.15] {
-                for om in [1.0, 4.0 / 3.0, 1.6] {
-                    let mut p = params(Preconditioner::Amg, Method::Cg, 1e-6);
-                    p.amg.smoother = sm;
-                    p.amg.pre_smooth = nu;
-                    p.amg.post_smooth = nu;
-                    p.amg.strength_threshold = theta;
-                    p.amg.prolongation_omega = om;
-                    let mut s = PressureSolver::new();
-                    let mut x = vec![0.0; a.nrows];
-                    let _ = s.solve(&a, &b, &mut x, &p);
-                    x.iter_mut().for_each(|v| *v = 0.0);
-                    match s.solve(&a, &b, &mut x, &p) {
-                        Ok(i) => eprintln!("{sm:?} nu={nu} th={theta} om={om:.2}: its={:3} setup={:.4} solve={:.4} tot={:.4} lv={:?}", i.iterations, i.setup_s, i.solve_s, i.setup_s + i.solve_s, s.amg().level_sizes()),
-                        Err(e) => eprintln!("{sm:?} nu={nu} th={theta} om={om:.2}: {e}"),
+                    if pc == Preconditioner::Amg {
+                        format!(" levels={lv:?} phases={:.4?}", s.amg().phase_s)
+                    } else {
+                        String::new()
                     }
-                }
+                );
             }
         }
     }

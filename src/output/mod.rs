@@ -20,10 +20,7 @@ impl Series {
     pub fn create(path: &Path, header: &[String]) -> std::io::Result<Self> {
         let mut w = BufWriter::new(File::create(path)?);
         writeln!(w, "{}", header.join(","))?;
-        Ok(Series {
-            w,
-            path: path.to_path_buf(),
-        })
+        Ok(Series { w, path: path.to_path_buf() })
     }
 
     /// Writes one row; `None` values are written as empty fields (no value, e.g. a dry gauge).

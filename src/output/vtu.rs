@@ -26,11 +26,7 @@ pub fn write_frame(path: &Path, parts: &Particles, kinds: &[u8]) -> std::io::Res
     }
     s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"surface\" format=\"ascii\">\n");
     for i in 0..n {
-        let f = if i < parts.nf {
-            parts.flag[i]
-        } else {
-            SurfaceFlag::Interior
-        };
+        let f = if i < parts.nf { parts.flag[i] } else { SurfaceFlag::Interior };
         let _ = writeln!(s, "{}", f as u8);
     }
     s.push_str("</DataArray>\n</PointData>\n<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
@@ -56,15 +52,9 @@ pub fn write_frame(path: &Path, parts: &Particles, kinds: &[u8]) -> std::io::Res
 /// Rewrites the `.pvd` index listing every frame written so far (time, file name).
 pub fn write_pvd(path: &Path, frames: &[(f64, String)]) -> std::io::Result<()> {
     let mut f = std::fs::File::create(path)?;
-    writeln!(
-        f,
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>"
-    )?;
+    writeln!(f, "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>")?;
     for (t, name) in frames {
-        writeln!(
-            f,
-            "<DataSet timestep=\"{t:.6}\" part=\"0\" file=\"{name}\"/>"
-        )?;
+        writeln!(f, "<DataSet timestep=\"{t:.6}\" part=\"0\" file=\"{name}\"/>")?;
     }
     writeln!(f, "</Collection>\n</VTKFile>")
 }

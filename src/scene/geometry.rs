@@ -56,13 +56,7 @@ pub fn ccw(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
 /// Whether a counter-clockwise polygon is convex (collinear vertices allowed).
 pub fn is_convex(pts: &[[f64; 2]]) -> bool {
     let n = pts.len();
-    n >= 3
-        && (0..n).all(|i| {
-            cross(
-                sub(pts[(i + 1) % n], pts[i]),
-                sub(pts[(i + 2) % n], pts[(i + 1) % n]),
-            ) >= -1e-12
-        })
+    n >= 3 && (0..n).all(|i| cross(sub(pts[(i + 1) % n], pts[i]), sub(pts[(i + 2) % n], pts[(i + 1) % n])) >= -1e-12)
 }
 
 /// Point in a counter-clockwise convex polygon, with a tolerance `eps` (m) inwards.
@@ -83,9 +77,7 @@ pub fn in_polygon(pts: &[[f64; 2]], q: [f64; 2]) -> bool {
     let mut j = n - 1;
     for i in 0..n {
         let (a, b) = (pts[i], pts[j]);
-        if (a[1] > q[1]) != (b[1] > q[1])
-            && q[0] < (b[0] - a[0]) * (q[1] - a[1]) / (b[1] - a[1]) + a[0]
-        {
+        if (a[1] > q[1]) != (b[1] > q[1]) && q[0] < (b[0] - a[0]) * (q[1] - a[1]) / (b[1] - a[1]) + a[0] {
             inside = !inside;
         }
         j = i;
@@ -97,11 +89,7 @@ pub fn in_polygon(pts: &[[f64; 2]], q: [f64; 2]) -> bool {
 pub fn dist_segment(a: [f64; 2], b: [f64; 2], q: [f64; 2]) -> f64 {
     let e = sub(b, a);
     let l2 = e[0] * e[0] + e[1] * e[1];
-    let t = if l2 > 0.0 {
-        ((q[0] - a[0]) * e[0] + (q[1] - a[1]) * e[1]) / l2
-    } else {
-        0.0
-    };
+    let t = if l2 > 0.0 { ((q[0] - a[0]) * e[0] + (q[1] - a[1]) * e[1]) / l2 } else { 0.0 };
     let t = t.clamp(0.0, 1.0);
     norm(sub(q, add(a, scale(e, t))))
 }
@@ -109,26 +97,14 @@ pub fn dist_segment(a: [f64; 2], b: [f64; 2], q: [f64; 2]) -> f64 {
 /// Builds the convex parts and fluid-facing edges of a shape, with walls `thickness` thick.
 pub fn solid_geometry(shape: &Shape, thickness: f64) -> SolidGeometry {
     match shape {
-        Shape::Polyline { points } => {
-            polyline(&points.iter().map(|&v| p(v)).collect::<Vec<_>>(), thickness)
-        }
+        Shape::Polyline { points } => polyline(&points.iter().map(|&v| p(v)).collect::<Vec<_>>(), thickness),
         Shape::Segment { a, b } => polyline(&[p(*a), p(*b)], thickness),
-        Shape::HalfSpace {
-            point,
-            normal,
-            half_length,
-        } => {
+        Shape::HalfSpace { point, normal, half_length } => {
             let n = [normal.0 / norm(p(*normal)), normal.1 / norm(p(*normal))];
             // Fluid on the left of a → b means the path runs along −n⊥.
             let t = [n[1], -n[0]];
             let c = p(*point);
-            polyline(
-                &[
-                    sub(c, scale(t, *half_length)),
-                    add(c, scale(t, *half_length)),
-                ],
-                thickness,
-            )
+            polyline(&[sub(c, scale(t, *half_length)), add(c, scale(t, *half_length))], thickness)
         }
         Shape::Polygon { points } => {
             let pts = ccw(points.iter().map(|&v| p(v)).collect());
@@ -139,17 +115,10 @@ pub fn solid_geometry(shape: &Shape, thickness: f64) -> SolidGeometry {
                     let e = sub(b, a);
                     let l = norm(e);
                     // Outward normal of a counter-clockwise polygon: the right of the edge.
-                    Edge {
-                        a,
-                        b,
-                        n: [e[1] / l, -e[0] / l],
-                    }
+                    Edge { a, b, n: [e[1] / l, -e[0] / l] }
                 })
                 .collect();
-            SolidGeometry {
-                parts: vec![pts],
-                edges,
-            }
+            SolidGeometry { parts: vec![pts], edges }
         }
     }
 }
@@ -193,10 +162,7 @@ impl SolidGeometry {
 
     /// Distance from `q` to the nearest fluid-facing edge.
     pub fn edge_distance(&self, q: [f64; 2]) -> f64 {
-        self.edges
-            .iter()
-            .map(|e| dist_segment(e.a, e.b, q))
-            .fold(f64::INFINITY, f64::min)
+        self.edges.iter().map(|e| dist_segment(e.a, e.b, q)).fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -206,20 +172,12 @@ mod tests {
 
     #[test]
     fn tank_polyline_has_filled_corners() {
-        let g = solid_geometry(
-            &Shape::Polyline {
-                points: vec![(0.0, 1.0), (0.0, 0.0), (2.0, 0.0), (2.0, 1.0)],
-            },
-            0.03,
-        );
+        let g = solid_geometry(&Shape::Polyline { points: vec![(0.0, 1.0), (0.0, 0.0), (2.0, 0.0), (2.0, 1.0)] }, 0.03);
         assert_eq!(g.edges.len(), 3);
         assert!(g.contains([-0.01, -0.01], 0.0), "outer corner filled");
         assert!(g.contains([1.0, -0.01], 0.0));
         assert!(!g.contains([1.0, 0.01], 0.0), "fluid side is free");
-        assert!(
-            (g.edges[1].n[1] - 1.0).abs() < 1e-12,
-            "bottom normal points up"
-        );
+        assert!((g.edges[1].n[1] - 1.0).abs() < 1e-12, "bottom normal points up");
         for part in &g.parts {
             assert!(is_convex(part));
         }
@@ -227,12 +185,7 @@ mod tests {
 
     #[test]
     fn polygon_normals_point_outwards() {
-        let g = solid_geometry(
-            &Shape::Polygon {
-                points: vec![(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0)],
-            },
-            0.0,
-        );
+        let g = solid_geometry(&Shape::Polygon { points: vec![(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0)] }, 0.0);
         for e in &g.edges {
             let mid = scale(add(e.a, e.b), 0.5);
             assert!(!g.contains(add(mid, scale(e.n, 0.01)), 0.0));

@@ -10,27 +10,13 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("cannot read scene file {path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{path}:{line}:{col}: {msg}{}", field_suffix(.field))]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        col: usize,
-        field: String,
-        msg: String,
-    },
+    Parse { path: PathBuf, line: usize, col: usize, field: String, msg: String },
     #[error("--set {assignment}: {msg}")]
     Override { assignment: String, msg: String },
     #[error("{path}{}: field `{field}`: {msg}", line_suffix(*.line))]
-    Invalid {
-        path: PathBuf,
-        line: Option<usize>,
-        field: String,
-        msg: String,
-    },
+    Invalid { path: PathBuf, line: Option<usize>, field: String, msg: String },
 }
 
 fn field_suffix(f: &str) -> String {
@@ -65,43 +51,22 @@ impl LoadedScene {
 
 /// Parses RON text into a [`Scene`], reporting line, column and the field path on error.
 pub fn parse_scene(text: &str, path: &Path) -> Result<Scene, SceneError> {
-    let perr = |line, col, field: String, msg: String| SceneError::Parse {
-        path: path.to_path_buf(),
-        line,
-        col,
-        field,
-        msg,
-    };
-    let mut de = ron::Deserializer::from_str(text).map_err(|e| {
-        perr(
-            e.span.start.line,
-            e.span.start.col,
-            String::new(),
-            e.code.to_string(),
-        )
-    })?;
+    let perr =
+        |line, col, field: String, msg: String| SceneError::Parse { path: path.to_path_buf(), line, col, field, msg };
+    let mut de = ron::Deserializer::from_str(text)
+        .map_err(|e| perr(e.span.start.line, e.span.start.col, String::new(), e.code.to_string()))?;
     let scene: Scene = match serde_path_to_error::deserialize(&mut de) {
         Ok(s) => s,
         Err(e) => {
             let field = e.path().to_string();
             let spanned = de.span_error(e.into_inner());
-            return Err(perr(
-                spanned.span.start.line,
-                spanned.span.start.col,
-                field,
-                spanned.code.to_string(),
-            ));
+            return Err(perr(spanned.span.start.line, spanned.span.start.col, field, spanned.code.to_string()));
         }
     };
     // Trailing garbage after the scene is a syntax error too.
     if let Err(e) = de.end() {
         let s = de.span_error(e);
-        return Err(perr(
-            s.span.start.line,
-            s.span.start.col,
-            String::new(),
-            s.code.to_string(),
-        ));
+        return Err(perr(s.span.start.line, s.span.start.col, String::new(), s.code.to_string()));
     }
     Ok(scene)
 }
@@ -116,10 +81,7 @@ pub fn load_scene(
     dx: Option<f64>,
     end_time: Option<f64>,
 ) -> Result<LoadedScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
     let mut scene = parse_scene(&text, path)?;
     let mut all = overrides.to_vec();
     if let Some(dx) = dx {
@@ -139,13 +101,7 @@ pub fn load_scene(
         h.update(o.as_bytes());
     }
     let hash = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
-    Ok(LoadedScene {
-        scene,
-        path: path.to_path_buf(),
-        text,
-        hash,
-        overrides: all,
-    })
+    Ok(LoadedScene { scene, path: path.to_path_buf(), text, hash, overrides: all })
 }
 
 /// Applies `key.path=value` assignments to any scalar field of the scene.
@@ -157,17 +113,12 @@ pub fn load_scene(
 pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, SceneError> {
     let mut tree = serde_json::to_value(scene).expect("a scene always serialises");
     for a in assignments {
-        let oerr = |msg: String| SceneError::Override {
-            assignment: a.clone(),
-            msg,
-        };
-        let (key, value) = a
-            .split_once('=')
-            .ok_or_else(|| oerr("expected key.path=value".into()))?;
+        let oerr = |msg: String| SceneError::Override { assignment: a.clone(), msg };
+        let (key, value) = a.split_once('=').ok_or_else(|| oerr("expected key.path=value".into()))?;
         let key = key.trim();
         let value = value.trim();
-        let parsed: serde_json::Value = serde_json::from_str(value)
-            .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        let parsed: serde_json::Value =
+            serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
         let mut node = &mut tree;
         let parts: Vec<&str> = key.split('.').collect();
         for (depth, part) in parts.iter().enumerate() {
@@ -188,27 +139,21 @@ pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, S
                 }
                 serde_json::Value::Array(v) => {
                     let n = v.len();
-                    let idx: usize = part.parse().ok().filter(|i| *i < n).ok_or_else(|| {
-                        oerr(format!("unknown path `{key}`: `{here}` has {n} elements"))
-                    })?;
+                    let idx: usize = part
+                        .parse()
+                        .ok()
+                        .filter(|i| *i < n)
+                        .ok_or_else(|| oerr(format!("unknown path `{key}`: `{here}` has {n} elements")))?;
                     &mut v[idx]
                 }
                 serde_json::Value::Null => {
-                    return Err(oerr(format!(
-                        "unknown path `{key}`: `{here}` is not set in this scene (it is None)"
-                    )))
+                    return Err(oerr(format!("unknown path `{key}`: `{here}` is not set in this scene (it is None)")))
                 }
-                _ => {
-                    return Err(oerr(format!(
-                        "unknown path `{key}`: `{here}` is a scalar, not a struct"
-                    )))
-                }
+                _ => return Err(oerr(format!("unknown path `{key}`: `{here}` is a scalar, not a struct"))),
             };
         }
         if node.is_object() || node.is_array() {
-            return Err(oerr(format!(
-                "`{key}` is a struct or list, not a scalar field"
-            )));
+            return Err(oerr(format!("`{key}` is a struct or list, not a scalar field")));
         }
         // Numbers are accepted for numeric fields whether written as 140 or 140.0.
         *node = parsed;
@@ -226,27 +171,21 @@ mod tests {
     #[test]
     fn syntax_error_reports_line_and_column() {
         let text = "Scene(\n  name: \"x\",\n  dx: 0.01\n  end_time: 1.0,\n)";
-        let e = parse_scene(text, Path::new("s.ron"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_scene(text, Path::new("s.ron")).unwrap_err().to_string();
         assert!(e.starts_with("s.ron:4:"), "{e}");
     }
 
     #[test]
     fn wrong_type_names_the_field() {
         let text = "Scene(\n  name: \"x\",\n  fluid: (density: \"heavy\"),\n)";
-        let e = parse_scene(text, Path::new("s.ron"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_scene(text, Path::new("s.ron")).unwrap_err().to_string();
         assert!(e.contains("s.ron:3:") && e.contains("fluid.density"), "{e}");
     }
 
     #[test]
     fn unknown_field_is_refused() {
         let text = "Scene(name: \"x\", dxx: 0.01)";
-        let e = parse_scene(text, Path::new("s.ron"))
-            .unwrap_err()
-            .to_string();
+        let e = parse_scene(text, Path::new("s.ron")).unwrap_err().to_string();
         assert!(e.contains("dxx"), "{e}");
     }
 
@@ -256,17 +195,11 @@ mod tests {
         let s2 = apply_overrides(&s, &["fluid.viscosity=2e-3".into(), "name=abc".into()]).unwrap();
         assert_eq!(s2.fluid.viscosity, 2e-3);
         assert_eq!(s2.name, "abc");
-        let e = apply_overrides(&s, &["fluid.viscosty=1".into()])
-            .unwrap_err()
-            .to_string();
+        let e = apply_overrides(&s, &["fluid.viscosty=1".into()]).unwrap_err().to_string();
         assert!(e.contains("viscosty") && e.contains("viscosity"), "{e}");
-        let e = apply_overrides(&s, &["fluid.density=abc".into()])
-            .unwrap_err()
-            .to_string();
+        let e = apply_overrides(&s, &["fluid.density=abc".into()]).unwrap_err().to_string();
         assert!(e.contains("fluid.density"), "{e}");
-        let e = apply_overrides(&s, &["block.mass=1".into()])
-            .unwrap_err()
-            .to_string();
+        let e = apply_overrides(&s, &["block.mass=1".into()]).unwrap_err().to_string();
         assert!(e.contains("None"), "{e}");
     }
 }

@@ -94,11 +94,7 @@ pub struct Fluid {
 
 impl Default for Fluid {
     fn default() -> Self {
-        Fluid {
-            density: 1000.0,
-            viscosity: 1.0e-3,
-            rheology: Rheology::Newtonian,
-        }
+        Fluid { density: 1000.0, viscosity: 1.0e-3, rheology: Rheology::Newtonian }
     }
 }
 
@@ -156,11 +152,7 @@ pub struct Solid {
 
 impl Default for Solid {
     fn default() -> Self {
-        Solid {
-            name: "solid".into(),
-            shape: Shape::Polyline { points: vec![] },
-            friction: None,
-        }
+        Solid { name: "solid".into(), shape: Shape::Polyline { points: vec![] }, friction: None }
     }
 }
 
@@ -173,11 +165,7 @@ pub enum Shape {
     Segment { a: P2, b: P2 },
     /// A half-space wall through `point` with the fluid on the side `normal` points to,
     /// sampled over `half_length` either side of `point`.
-    HalfSpace {
-        point: P2,
-        normal: P2,
-        half_length: f64,
-    },
+    HalfSpace { point: P2, normal: P2, half_length: f64 },
     /// A filled convex polygon (counter-clockwise or clockwise), fluid outside.
     Polygon { points: Vec<P2> },
 }
@@ -214,10 +202,7 @@ impl Default for Block {
             restitution: 0.0,
             lock_rotation: true,
             motion: Motion::Dynamic,
-            direction: (
-                std::f64::consts::FRAC_1_SQRT_2,
-                -std::f64::consts::FRAC_1_SQRT_2,
-            ),
+            direction: (std::f64::consts::FRAC_1_SQRT_2, -std::f64::consts::FRAC_1_SQRT_2),
         }
     }
 }
@@ -419,12 +404,7 @@ pub struct FrontProbe {
 
 impl Default for FrontProbe {
     fn default() -> Self {
-        FrontProbe {
-            wall_x: 0.0,
-            bed_y: 0.0,
-            positive: true,
-            interval: 0.005,
-        }
+        FrontProbe { wall_x: 0.0, bed_y: 0.0, positive: true, interval: 0.005 }
     }
 }
 

@@ -43,10 +43,7 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
     positive("fluid.density", s.fluid.density)?;
     non_negative("fluid.viscosity", s.fluid.viscosity)?;
     if !(1.0..=2.5).contains(&s.h_factor) {
-        return Err(bad(
-            "h_factor",
-            format!("must lie in [1, 2.5] (got {})", s.h_factor),
-        ));
+        return Err(bad("h_factor", format!("must lie in [1, 2.5] (got {})", s.h_factor)));
     }
     positive("time.cfl", s.time.cfl)?;
     positive("time.dt_max", s.time.dt_max)?;
@@ -55,10 +52,7 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
         return Err(bad("body_substeps", "must be at least 1".into()));
     }
     if !(s.solver.tol > 0.0 && s.solver.tol < 1.0) {
-        return Err(bad(
-            "solver.tol",
-            format!("must lie in (0, 1) (got {})", s.solver.tol),
-        ));
+        return Err(bad("solver.tol", format!("must lie in (0, 1) (got {})", s.solver.tol)));
     }
     if let Some(f) = s.output.frames {
         positive("output.frames", f)?;
@@ -76,54 +70,33 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
             Region::Polygon { points } => points.len() >= 3,
         };
         if !ok {
-            return Err(bad(
-                &format!("regions.{i}"),
-                "empty region (max ≤ min, or fewer than 3 points)".into(),
-            ));
+            return Err(bad(&format!("regions.{i}"), "empty region (max ≤ min, or fewer than 3 points)".into()));
         }
     }
     let thickness = 3.0 * s.dx;
-    let solids: Vec<_> = s
-        .solids
-        .iter()
-        .map(|so| solid_geometry(&so.shape, thickness))
-        .collect();
+    let solids: Vec<_> = s.solids.iter().map(|so| solid_geometry(&so.shape, thickness)).collect();
     for (i, so) in s.solids.iter().enumerate() {
         if let Some(f) = so.friction {
             non_negative(&format!("solids.{i}.friction"), f)?;
         }
         if solids[i].edges.is_empty() {
-            return Err(bad(
-                &format!("solids.{i}.shape"),
-                format!("solid `{}` has no edges", so.name),
-            ));
+            return Err(bad(&format!("solids.{i}.shape"), format!("solid `{}` has no edges", so.name)));
         }
         if let super::Shape::Polygon { points } = &so.shape {
             let pts = ccw(points.iter().map(|p| [p.0, p.1]).collect());
             if !is_convex(&pts) {
-                return Err(bad(
-                    &format!("solids.{i}.shape"),
-                    format!("polygon of `{}` is not convex", so.name),
-                ));
+                return Err(bad(&format!("solids.{i}.shape"), format!("polygon of `{}` is not convex", so.name)));
             }
         }
     }
     if let Some(b) = &s.block {
         if b.points.len() < 3 || !is_convex(&ccw(b.points.iter().map(|p| [p.0, p.1]).collect())) {
-            return Err(bad(
-                "block.points",
-                "the block must be a convex polygon of 3 or more points".into(),
-            ));
+            return Err(bad("block.points", "the block must be a convex polygon of 3 or more points".into()));
         }
         match (b.mass, b.density) {
             (Some(m), _) => positive("block.mass", m)?,
             (None, Some(d)) => positive("block.density", d)?,
-            (None, None) => {
-                return Err(bad(
-                    "block.mass",
-                    "give the block a mass (kg) or a density".into(),
-                ))
-            }
+            (None, None) => return Err(bad("block.mass", "give the block a mass (kg) or a density".into())),
         }
         non_negative("block.friction", b.friction)?;
         non_negative("block.restitution", b.restitution)?;
@@ -145,10 +118,7 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
                 if g.contains([p.0, p.1], tol) {
                     return Err(bad(
                         "block.points",
-                        format!(
-                            "block `{}` overlaps solid `{}` at ({}, {})",
-                            b.name, s.solids[k].name, p.0, p.1
-                        ),
+                        format!("block `{}` overlaps solid `{}` at ({}, {})", b.name, s.solids[k].name, p.0, p.1),
                     ));
                 }
             }

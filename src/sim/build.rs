@@ -41,6 +41,7 @@ pub struct Built {
 /// The solver's configuration resolved from a scene.
 pub fn solver_config(s: &Scene) -> SolverConfig {
     let h = s.h_factor * s.dx;
+    let thickness = wall_layers(s) as f64 * s.dx;
     SolverConfig {
         scheme: s.scheme,
         dx: s.dx,
@@ -55,22 +56,18 @@ pub fn solver_config(s: &Scene) -> SolverConfig {
         solve: s.solver.clone(),
         periodic_x: s.periodic_x.map(|(lo, hi)| Periodic { lo, hi }),
         periodic_y: s.periodic_y.map(|(lo, hi)| Periodic { lo, hi }),
+        solids: s.solids.iter().map(|so| solid_geometry(&so.shape, thickness)).collect(),
     }
 }
 
 /// Number of boundary layers that fill the kernel support 2h.
 pub fn wall_layers(s: &Scene) -> usize {
-    s.wall_layers
-        .unwrap_or_else(|| (2.0 * s.h_factor - 1e-9).ceil() as usize)
+    s.wall_layers.unwrap_or_else(|| (2.0 * s.h_factor - 1e-9).ceil() as usize)
 }
 
 fn read_table(path: &std::path::Path) -> Result<(Vec<f64>, Vec<f64>), BuildError> {
-    let terr = |msg: String| BuildError::Table {
-        path: path.display().to_string(),
-        msg,
-    };
-    let series_t =
-        crate::compare::read_series(path, Some("t"), "s").map_err(|e| terr(e.to_string()))?;
+    let terr = |msg: String| BuildError::Table { path: path.display().to_string(), msg };
+    let series_t = crate::compare::read_series(path, Some("t"), "s").map_err(|e| terr(e.to_string()))?;
     Ok((series_t.t, series_t.v))
 }
 
@@ -79,22 +76,11 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
     let dx = s.dx;
     let layers = wall_layers(s);
     let thickness = layers as f64 * dx;
-    let geoms: Vec<SolidGeometry> = s
-        .solids
-        .iter()
-        .map(|so| solid_geometry(&so.shape, thickness))
-        .collect();
-    let block_poly: Option<Vec<[f64; 2]>> = s
-        .block
-        .as_ref()
-        .map(|b| ccw(b.points.iter().map(|p| [p.0, p.1]).collect()));
+    let geoms: Vec<SolidGeometry> = s.solids.iter().map(|so| solid_geometry(&so.shape, thickness)).collect();
+    let block_poly: Option<Vec<[f64; 2]>> =
+        s.block.as_ref().map(|b| ccw(b.points.iter().map(|p| [p.0, p.1]).collect()));
     let block_geom = block_poly.as_ref().map(|p| {
-        solid_geometry(
-            &crate::scene::Shape::Polygon {
-                points: p.iter().map(|q| (q[0], q[1])).collect(),
-            },
-            thickness,
-        )
+        solid_geometry(&crate::scene::Shape::Polygon { points: p.iter().map(|q| (q[0], q[1])).collect() }, thickness)
     });
 
     // Fluid first: the lattice minus everything solid.
@@ -113,17 +99,14 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
         let start = walls.len();
         let others: Vec<&SolidGeometry> = geoms.iter().collect();
         // A row particle is kept if it lies inside any solid, so walls that meet join up.
-        let ws = sample_walls(
-            &g.edges,
-            |p| others.iter().any(|o| o.contains(p, 0.0)),
-            dx,
-            layers,
-            &mut spacing,
-        );
+        let ws = sample_walls(&g.edges, |p| others.iter().any(|o| o.contains(p, 0.0)), dx, layers, &mut spacing);
         walls.extend(ws.into_iter().map(|w| (w, Owner::Solid(k as u32))));
-        solid_walls
-            .push(((start + fluid.len()) as u32..(walls.len() + fluid.len()) as u32).collect());
+        solid_walls.push(((start + fluid.len()) as u32..(walls.len() + fluid.len()) as u32).collect());
     }
+    // Along a periodic direction the rows must cover the period exactly once: images beyond it
+    // would be counted twice through the minimum-image search.
+    let in_period = |x: f64, p: Option<(f64, f64)>| p.is_none_or(|(lo, hi)| x >= lo && x < hi);
+    walls.retain(|w| in_period(w.0.pos[0], s.periodic_x) && in_period(w.0.pos[1], s.periodic_y));
     let n_fixed = walls.len();
     // Body particles are sampled on their own: they move, so they never merge with walls.
     if let (Some(g), Some(poly)) = (&block_geom, &block_poly) {
@@ -136,11 +119,7 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
     let rho0 = s.fluid.density;
     let mut parts = Particles {
         nf,
-        pos: fluid
-            .iter()
-            .copied()
-            .chain(walls.iter().map(|w| w.0.pos))
-            .collect(),
+        pos: fluid.iter().copied().chain(walls.iter().map(|w| w.0.pos)).collect(),
         vel: vec![[0.0; 2]; nf + walls.len()],
         p: vec![0.0; nf],
         rho: vec![rho0; nf],
@@ -176,18 +155,11 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
                 Motion::Dynamic => MotionDesc::Dynamic,
                 Motion::LnCosh { a0, u_t, stop } => MotionDesc::Prescribed {
                     dir: [b.direction.0, b.direction.1],
-                    law: SlideLaw::LnCosh {
-                        a0: *a0,
-                        u_t: *u_t,
-                        stop: *stop,
-                    },
+                    law: SlideLaw::LnCosh { a0: *a0, u_t: *u_t, stop: *stop },
                 },
                 Motion::Table { file } => {
                     let (t, sv) = read_table(&loaded.dir().join(file))?;
-                    MotionDesc::Prescribed {
-                        dir: [b.direction.0, b.direction.1],
-                        law: SlideLaw::Table { t, s: sv },
-                    }
+                    MotionDesc::Prescribed { dir: [b.direction.0, b.direction.1], law: SlideLaw::Table { t, s: sv } }
                 }
             };
             let solids: Vec<SolidDesc> = s
@@ -212,7 +184,7 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
             };
             let g = [s.gravity.0, s.gravity.1];
             let bodies = Bodies::new(&solids, &[block], g)?;
-            let c = RapierCoupling::new(bodies, &mut parts, s.time.body_substeps);
+            let c = RapierCoupling::new(bodies, &mut parts, s.time.body_substeps, block_geom.clone().expect("block"));
             Some(c)
         }
         _ => None,
@@ -230,11 +202,7 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
         })
         .collect();
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for p in parts.pos[nf..nf + n_fixed].iter().chain(if n_fixed == 0 {
-        fluid.iter()
-    } else {
-        [].iter()
-    }) {
+    for p in parts.pos[nf..nf + n_fixed].iter().chain(if n_fixed == 0 { fluid.iter() } else { [].iter() }) {
         lo = [lo[0].min(p[0]), lo[1].min(p[1])];
         hi = [hi[0].max(p[0]), hi[1].max(p[1])];
     }
@@ -244,14 +212,9 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
     if let Some((a, b)) = s.periodic_y {
         (lo[1], hi[1]) = (a, b);
     }
-    let still_water = s
-        .still_water_level
-        .unwrap_or_else(|| fluid.iter().map(|p| p[1]).fold(f64::MIN, f64::max) + 0.5 * dx);
-    let counts = Counts {
-        fluid: nf,
-        wall: n_fixed,
-        body: walls.len() - n_fixed,
-    };
+    let still_water =
+        s.still_water_level.unwrap_or_else(|| fluid.iter().map(|p| p[1]).fold(f64::MIN, f64::max) + 0.5 * dx);
+    let counts = Counts { fluid: nf, wall: n_fixed, body: walls.len() - n_fixed };
     let solver = Solver::new(solver_config(s));
     Ok(Built {
         parts,

@@ -4,6 +4,7 @@
 use crate::bodies::{Bodies, FluidLoad};
 use crate::isph::{BodyLoad, Coupling};
 use crate::particles::{Owner, Particles};
+use crate::scene::geometry::SolidGeometry;
 
 pub struct RapierCoupling {
     pub bodies: Bodies,
@@ -11,12 +12,16 @@ pub struct RapierCoupling {
     /// Body particle indices (into the combined arrays) and their body.
     members: Vec<(u32, u32)>,
     loads: Vec<FluidLoad>,
+    /// The block's shape at t = 0 and at its current pose.
+    shape0: SolidGeometry,
+    shape: SolidGeometry,
+    c0: [f64; 2],
 }
 
 impl RapierCoupling {
     /// Converts the body particles' positions to body-frame coordinates (origin at the
     /// centre of mass at t = 0, axes as the world's).
-    pub fn new(bodies: Bodies, parts: &mut Particles, substeps: usize) -> Self {
+    pub fn new(bodies: Bodies, parts: &mut Particles, substeps: usize, shape0: SolidGeometry) -> Self {
         let nf = parts.nf;
         let mut members = vec![];
         for w in 0..parts.nw() {
@@ -28,11 +33,30 @@ impl RapierCoupling {
             }
         }
         let n = bodies.len();
-        RapierCoupling {
-            bodies,
-            substeps,
-            members,
-            loads: vec![FluidLoad::default(); n],
+        let shape = shape0.clone();
+        let (c0, _) = bodies.pose(0);
+        RapierCoupling { bodies, substeps, members, loads: vec![FluidLoad::default(); n], shape0, shape, c0 }
+    }
+
+    /// Moves the block's shape to its current pose.
+    fn place_shape(&mut self) {
+        let (t, angle) = self.bodies.pose(0);
+        let (s, c) = angle.sin_cos();
+        let c0 = self.c0;
+        let tr = |p: [f64; 2]| {
+            let l = [p[0] - c0[0], p[1] - c0[1]];
+            [c * l[0] - s * l[1] + t[0], s * l[0] + c * l[1] + t[1]]
+        };
+        let rot = |n: [f64; 2]| [c * n[0] - s * n[1], s * n[0] + c * n[1]];
+        for (dst, src) in self.shape.parts.iter_mut().zip(&self.shape0.parts) {
+            for (d, p) in dst.iter_mut().zip(src) {
+                *d = tr(*p);
+            }
+        }
+        for (dst, src) in self.shape.edges.iter_mut().zip(&self.shape0.edges) {
+            dst.a = tr(src.a);
+            dst.b = tr(src.b);
+            dst.n = rot(src.n);
         }
     }
 }
@@ -63,21 +87,23 @@ impl Coupling for RapierCoupling {
     }
 
     fn max_speed(&self) -> f64 {
-        (0..self.bodies.len())
-            .map(|k| self.bodies.max_point_speed(k))
-            .fold(0.0, f64::max)
+        (0..self.bodies.len()).map(|k| self.bodies.max_point_speed(k)).fold(0.0, f64::max)
     }
 
     fn transmit_forces(&mut self, t: f64, dt: f64, loads: &[BodyLoad]) -> Result<(), String> {
         for (o, l) in self.loads.iter_mut().zip(loads) {
-            *o = FluidLoad {
-                pressure: l.pressure,
-                viscous: l.viscous,
-                torque: l.torque,
-            };
+            *o = FluidLoad { pressure: l.pressure, viscous: l.viscous, torque: l.torque };
         }
-        self.bodies
-            .step(t, dt, self.substeps, &self.loads)
-            .map_err(|e| e.to_string())
+        self.bodies.step(t, dt, self.substeps, &self.loads).map_err(|e| e.to_string())?;
+        self.place_shape();
+        Ok(())
+    }
+
+    fn geometry(&self, _: usize) -> &SolidGeometry {
+        &self.shape
+    }
+
+    fn velocity(&self, k: usize) -> [f64; 2] {
+        self.bodies.state(k).vel
     }
 }

@@ -45,18 +45,13 @@ impl Recorder {
             written.push("gauges.csv".into());
             Some(open(
                 "gauges.csv",
-                std::iter::once("t".into())
-                    .chain(o.gauges.iter().map(|g| g.name.clone()))
-                    .collect(),
+                std::iter::once("t".into()).chain(o.gauges.iter().map(|g| g.name.clone())).collect(),
             )?)
         };
         let front = match &o.front {
             Some(_) => {
                 written.push("front.csv".into());
-                Some(open(
-                    "front.csv",
-                    vec!["t".into(), "front".into(), "column".into()],
-                )?)
+                Some(open("front.csv", vec!["t".into(), "front".into(), "column".into()])?)
             }
             None => None,
         };
@@ -66,9 +61,7 @@ impl Recorder {
             written.push("pressure.csv".into());
             Some(open(
                 "pressure.csv",
-                std::iter::once("t".into())
-                    .chain(o.pressure_probes.iter().map(|g| g.name.clone()))
-                    .collect(),
+                std::iter::once("t".into()).chain(o.pressure_probes.iter().map(|g| g.name.clone())).collect(),
             )?)
         };
         let runup = if o.runup.is_empty() {
@@ -76,27 +69,13 @@ impl Recorder {
         } else {
             let mut idx = vec![];
             for name in &o.runup {
-                let k = s
-                    .solids
-                    .iter()
-                    .position(|so| &so.name == name)
-                    .ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "output.runup names solid `{name}`, which the scene does not have"
-                        )
-                    })?;
+                let k = s.solids.iter().position(|so| &so.name == name).ok_or_else(|| {
+                    anyhow::anyhow!("output.runup names solid `{name}`, which the scene does not have")
+                })?;
                 idx.push(k);
             }
             written.push("runup.csv".into());
-            Some((
-                open(
-                    "runup.csv",
-                    std::iter::once("t".into())
-                        .chain(o.runup.iter().cloned())
-                        .collect(),
-                )?,
-                idx,
-            ))
+            Some((open("runup.csv", std::iter::once("t".into()).chain(o.runup.iter().cloned()).collect())?, idx))
         };
         let bodies = if b.coupling.is_some() {
             written.push("bodies.csv".into());
@@ -151,8 +130,8 @@ impl Recorder {
         let k = b.solver.cfg.kernel;
         let eps = 1e-9;
         if force || t + eps >= self.next_probe {
-            self.next_probe = (t / s.output.probe_interval + eps).floor() * s.output.probe_interval
-                + s.output.probe_interval;
+            self.next_probe =
+                (t / s.output.probe_interval + eps).floor() * s.output.probe_interval + s.output.probe_interval;
             if let Some(g) = &mut self.gauges {
                 let vals: Vec<Option<f64>> = s
                     .output
@@ -175,10 +154,8 @@ impl Recorder {
                 p.row(t, &vals).map_err(io(&p.path.clone()))?;
             }
             if let Some((r, idx)) = &mut self.runup {
-                let vals: Vec<Option<f64>> = idx
-                    .iter()
-                    .map(|&i| probes::runup(&b.parts, s.dx, &b.solid_walls[i]))
-                    .collect();
+                let vals: Vec<Option<f64>> =
+                    idx.iter().map(|&i| probes::runup(&b.parts, s.dx, &b.solid_walls[i])).collect();
                 r.row(t, &vals).map_err(io(&r.path.clone()))?;
             }
             if let (Some(f), Some(c)) = (&mut self.bodies, &b.coupling) {
@@ -202,8 +179,7 @@ impl Recorder {
                         l.friction[1],
                         l.torque_fluid,
                     ];
-                    f.row_named(t, c.bodies.name(kk), &v)
-                        .map_err(io(&f.path.clone()))?;
+                    f.row_named(t, c.bodies.name(kk), &v).map_err(io(&f.path.clone()))?;
                 }
             }
         }
@@ -219,8 +195,7 @@ impl Recorder {
                     fp.positive,
                     &mut self.scratch_f,
                 );
-                f.row(t, &[Some(front), Some(col)])
-                    .map_err(io(&f.path.clone()))?;
+                f.row(t, &[Some(front), Some(col)]).map_err(io(&f.path.clone()))?;
             }
         }
         let frames = s.output.frames;
@@ -232,9 +207,7 @@ impl Recorder {
             self.profiles_done += 1;
         }
         if let Some(dtf) = frames {
-            if t + eps >= self.next_frame
-                || (force && self.frames.last().is_none_or(|f| f.0 < t - eps))
-            {
+            if t + eps >= self.next_frame || (force && self.frames.last().is_none_or(|f| f.0 < t - eps)) {
                 self.next_frame = (t / dtf + eps).floor() * dtf + dtf;
                 let name = format!("frame_{:05}.vtu", self.frames.len());
                 let p = self.dir.join("frames").join(&name);
@@ -251,19 +224,11 @@ impl Recorder {
         let k = b.solver.cfg.kernel;
         let dx = self.scene.dx;
         let nf = b.parts.nf;
-        let (x0, x1) = b.parts.pos[..nf]
-            .iter()
-            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[0]), a.1.max(p[0])));
-        let n = if nf == 0 {
-            0
-        } else {
-            ((x1 - x0) / dx).ceil() as usize + 1
-        };
+        let (x0, x1) = b.parts.pos[..nf].iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p[0]), a.1.max(p[0])));
+        let n = if nf == 0 { 0 } else { ((x1 - x0) / dx).ceil() as usize + 1 };
         let xs: Vec<f64> = (0..n).map(|i| x0 + i as f64 * dx).collect();
-        let ys: Vec<Option<f64>> = xs
-            .iter()
-            .map(|&x| probes::surface_height(&b.parts, &k, x, &mut self.scratch_u))
-            .collect();
+        let ys: Vec<Option<f64>> =
+            xs.iter().map(|&x| probes::surface_height(&b.parts, &k, x, &mut self.scratch_u)).collect();
         let name = format!("profile_{tp:.3}.csv");
         let p = self.dir.join("profiles").join(&name);
         write_profile(&p, &xs, &ys).map_err(io(&p))?;
@@ -287,19 +252,14 @@ impl Summary {
         if !rep.ppe.converged {
             p.unconverged_steps += 1;
         }
-        self.dt_min_s = if n == 0.0 {
-            rep.dt
-        } else {
-            self.dt_min_s.min(rep.dt)
-        };
+        self.dt_min_s = if n == 0.0 { rep.dt } else { self.dt_min_s.min(rep.dt) };
         self.dt_max_s = self.dt_max_s.max(rep.dt);
         *self.dt_limits.entry(rep.dt_limit.to_string()).or_default() += 1;
         self.reprojected_particles += rep.reprojected;
         if let Some(d) = &rep.diagnostic {
             let kind: String = d.chars().take(24).collect();
             if !self.diagnostics.iter().any(|x| x.contains(&kind)) {
-                self.diagnostics
-                    .push(format!("t = {t:.5} s: {d} (first occurrence)"));
+                self.diagnostics.push(format!("t = {t:.5} s: {d} (first occurrence)"));
             }
         }
         self.simulated_time_s = t;
@@ -325,11 +285,7 @@ impl Summary {
             max_speed: vmax,
             kinetic_energy: ke,
             volume: b.initial_volume,
-            surface_particles: parts
-                .flag
-                .iter()
-                .filter(|&&f| f == SurfaceFlag::Surface)
-                .count(),
+            surface_particles: parts.flag.iter().filter(|&&f| f == SurfaceFlag::Surface).count(),
             escaped,
         };
         self.simulated_time_s = t;

@@ -1,0 +1,334 @@
+//! Running a sweep: every case in its own folder, in parallel, restartable and shardable;
+//! merging shards with [`collect`].
+
+use super::objective::{evaluate_all, nan_stats, Metric, ObjectiveSpec};
+use super::plan::SweepPlan;
+use super::table::{self, CaseRow};
+use crate::sim::{self, RunOptions};
+use anyhow::{anyhow, bail, Context};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// What a sweep did.
+#[derive(Clone, Debug)]
+pub struct SweepReport {
+    /// Parameter paths (column order).
+    pub params: Vec<String>,
+    /// This shard's rows, by case index.
+    pub rows: Vec<CaseRow>,
+    /// Case indices run now (new, or unfinished by an earlier attempt).
+    pub ran: Vec<usize>,
+    /// Case indices whose finished folder was reused.
+    pub reused: Vec<usize>,
+    /// Size of the full, unsharded case list.
+    pub total_cases: usize,
+    pub metric: Metric,
+    /// Best row (index into `rows`), if any row is `ok` with a finite metric.
+    pub best: Option<usize>,
+    /// `out/sweep.csv`.
+    pub csv: PathBuf,
+    pub plots: Vec<PathBuf>,
+}
+
+/// `out/plan.json`: what a sweep folder was made from, so restarts and [`collect`] can check
+/// that folders belong together.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepMeta {
+    pub plan: PathBuf,
+    pub params: Vec<String>,
+    /// Grid values per parameter when the cases are a full grid.
+    pub grid: Option<Vec<Vec<f64>>>,
+    pub metric: Metric,
+    /// The full case list.
+    pub cases: Vec<Vec<f64>>,
+    pub objectives: Vec<ObjectiveSpec>,
+}
+
+impl SweepMeta {
+    fn same_cases(&self, o: &SweepMeta) -> bool {
+        self.params == o.params && self.cases == o.cases
+    }
+}
+
+/// Parses `K/N` (1 ≤ K ≤ N) into `(K, N)`.
+pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
+    let e = || anyhow!("--shard `{s}`: expected K/N with 1 ≤ K ≤ N");
+    let (k, n) = s.split_once('/').ok_or_else(e)?;
+    let (k, n): (usize, usize) = (k.trim().parse().map_err(|_| e())?, n.trim().parse().map_err(|_| e())?);
+    if k == 0 || k > n {
+        return Err(e());
+    }
+    Ok((k, n))
+}
+
+/// True when a run folder holds a `summary.json` whose status is finished (`ok`/`failed`).
+pub fn finished(dir: &Path) -> bool {
+    read_summary(dir).is_some_and(|(s, _)| s == "ok" || s == "failed")
+}
+
+fn read_summary(dir: &Path) -> Option<(String, f64)> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let status = v.get("status")?.as_str()?.to_string();
+    let wall = v.get("wall_time_s").and_then(|w| w.as_f64()).unwrap_or(f64::NAN);
+    Some((status, wall))
+}
+
+/// Rebuilds a finished run's row from its files.
+pub fn row_from_dir(dir: &Path, case: usize, values: &[f64], objs: &[ObjectiveSpec]) -> CaseRow {
+    let (status, wall_time_s) = read_summary(dir).unwrap_or(("error".into(), f64::NAN));
+    let stats = evaluate_all(objs, dir).unwrap_or_else(|_| nan_stats());
+    CaseRow { case, values: values.to_vec(), status, wall_time_s, stats }
+}
+
+/// Runs one case from scratch in `dir` (the folder is emptied first) and returns its row.
+/// A run that cannot start gets status `error` and no `summary.json`, so it is rerun later.
+pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> CaseRow {
+    let go = || -> anyhow::Result<()> {
+        if dir.exists() {
+            std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
+        }
+        std::fs::create_dir_all(dir)?;
+        let params: BTreeMap<&str, f64> = plan.params.iter().zip(values).map(|(p, v)| (p.path.as_str(), *v)).collect();
+        let info = serde_json::json!({ "case": case, "params": params, "overrides": plan.case_overrides(values) });
+        std::fs::write(dir.join("case.json"), serde_json::to_string_pretty(&info)?)?;
+        let loaded = plan.load_case(values)?;
+        sim::run(&loaded, &RunOptions { out_dir: dir.to_path_buf(), quiet: true })?;
+        Ok(())
+    };
+    match go() {
+        Ok(()) => row_from_dir(dir, case, values, &plan.objectives),
+        Err(e) => {
+            eprintln!("{}: {e:#}", dir.display());
+            CaseRow { case, values: values.to_vec(), status: "error".into(), wall_time_s: f64::NAN, stats: nan_stats() }
+        }
+    }
+}
+
+/// Runs the plan's cases (those of shard `K/N` when given: case index % N == K − 1) into
+/// `out/case_XXXX/` with `jobs` worker threads, each giving its simulations a rayon pool of
+/// max(1, ncpus / jobs) threads (ncpus: `RAYON_NUM_THREADS`, else the CPUs available). Finished cases (a `summary.json` with status `ok` or
+/// `failed`) are not rerun: their rows are rebuilt from their files; unfinished ones are
+/// rerun from scratch. Writes `out/plan.json`, `out/sweep.csv` (this shard's rows), prints
+/// the ranking (unless `quiet`) and draws `out/plots/`. The whole plan is validated, and
+/// every case's scene loaded, before anything is written.
+pub fn run_sweep(
+    plan_path: &Path,
+    out: &Path,
+    jobs: usize,
+    shard: Option<(usize, usize)>,
+    quiet: bool,
+) -> anyhow::Result<SweepReport> {
+    let plan = SweepPlan::load(plan_path)?;
+    let cases = plan.cases()?;
+    for (i, c) in cases.iter().enumerate() {
+        plan.load_case(c).with_context(|| format!("case {i}"))?;
+    }
+    if let Some((k, n)) = shard {
+        if k == 0 || k > n {
+            bail!("shard {k}/{n}: need 1 ≤ K ≤ N");
+        }
+    }
+    let meta = SweepMeta {
+        plan: plan_path.to_path_buf(),
+        params: plan.paths(),
+        grid: (plan.samples.is_none()).then(|| plan.params.iter().filter_map(|p| p.grid.clone()).collect()),
+        metric: plan.metric,
+        cases: cases.clone(),
+        objectives: plan.objectives.clone(),
+    };
+    let meta_path = out.join("plan.json");
+    if let Ok(text) = std::fs::read_to_string(&meta_path) {
+        let old: SweepMeta = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a sweep's plan.json", meta_path.display()))?;
+        if !old.same_cases(&meta) {
+            bail!("{} holds a sweep of another case list: use a fresh --out", out.display());
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    std::fs::write(&meta_path, serde_json::to_string_pretty(&meta)?)?;
+
+    let mine: Vec<usize> = (0..cases.len()).filter(|i| shard.is_none_or(|(k, n)| i % n == k - 1)).collect();
+    let dir_of = |i: usize| out.join(table::case_dir_name("case", i, cases.len()));
+    let (reused, todo): (Vec<usize>, Vec<usize>) = mine.iter().partition(|&&i| finished(&dir_of(i)));
+    let mut rows: Vec<CaseRow> =
+        reused.iter().map(|&i| row_from_dir(&dir_of(i), i, &cases[i], &plan.objectives)).collect();
+    if !quiet {
+        eprintln!(
+            "sweep: {} cases{}; {} finished already, {} to run with {} job(s)",
+            cases.len(),
+            shard.map(|(k, n)| format!(", shard {k}/{n} has {}", mine.len())).unwrap_or_default(),
+            reused.len(),
+            todo.len(),
+            jobs.max(1)
+        );
+    }
+    rows.extend(run_parallel(&plan, &todo, &cases, jobs, quiet, &dir_of)?);
+    rows.sort_by_key(|r| r.case);
+    let csv = out.join("sweep.csv");
+    table::write_csv(&csv, &meta.params, &rows)?;
+    let (best, plots) = finish(out, &meta, &rows, quiet, |r| dir_of(r.case))?;
+    Ok(SweepReport {
+        params: meta.params,
+        rows,
+        ran: todo,
+        reused,
+        total_cases: cases.len(),
+        metric: plan.metric,
+        best,
+        csv,
+        plots,
+    })
+}
+
+fn run_parallel(
+    plan: &SweepPlan,
+    todo: &[usize],
+    cases: &[Vec<f64>],
+    jobs: usize,
+    quiet: bool,
+    dir_of: &(dyn Fn(usize) -> PathBuf + Sync),
+) -> anyhow::Result<Vec<CaseRow>> {
+    let jobs = jobs.max(1).min(todo.len().max(1));
+    let ncpu = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = (ncpu / jobs).max(1);
+    let next = AtomicUsize::new(0);
+    let done = Mutex::new(Vec::new());
+    std::thread::scope(|s| -> anyhow::Result<()> {
+        let mut handles = Vec::new();
+        for _ in 0..jobs {
+            handles.push(s.spawn(|| -> anyhow::Result<()> {
+                // One pool per worker, reused by its cases: jobs × threads ≈ ncpus.
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(&i) = todo.get(k) else { return Ok(()) };
+                    let row = pool.install(|| run_case(plan, &dir_of(i), i, &cases[i]));
+                    if !quiet {
+                        eprintln!(
+                            "case {i}: {} · {} · {:.2} s · {} {:.5}",
+                            plan.params
+                                .iter()
+                                .zip(&row.values)
+                                .map(|(p, v)| format!("{}={v}", p.path))
+                                .collect::<Vec<_>>()
+                                .join(" "),
+                            row.status,
+                            row.wall_time_s,
+                            plan.metric.name(),
+                            plan.metric.value(&row.stats)
+                        );
+                    }
+                    done.lock().unwrap().push(row);
+                }
+            }));
+        }
+        for h in handles {
+            h.join().map_err(|_| anyhow!("a sweep worker panicked"))??;
+        }
+        Ok(())
+    })?;
+    Ok(done.into_inner().unwrap())
+}
+
+/// Ranking and plots shared by [`run_sweep`] and [`collect`].
+fn finish(
+    out: &Path,
+    meta: &SweepMeta,
+    rows: &[CaseRow],
+    quiet: bool,
+    dir_of: impl Fn(&CaseRow) -> PathBuf,
+) -> anyhow::Result<(Option<usize>, Vec<PathBuf>)> {
+    let order = table::rank(rows, meta.metric);
+    let best =
+        order.first().copied().filter(|&i| rows[i].status == "ok" && meta.metric.loss(&rows[i].stats).is_finite());
+    if !quiet {
+        print!("{}", table::format_ranking(&meta.params, rows, meta.metric, 20));
+    }
+    let mut objectives = meta.objectives.clone();
+    for o in &mut objectives {
+        if o.measured.t.is_empty() {
+            let _ = o.load_data();
+        }
+    }
+    let plots = table::draw_plots(
+        &out.join("plots"),
+        &meta.params,
+        meta.grid.as_deref(),
+        rows,
+        meta.metric,
+        &objectives,
+        best.map(|i| (&rows[i], dir_of(&rows[i]))),
+    )
+    .unwrap_or_else(|e| {
+        eprintln!("plots: {e:#}");
+        vec![]
+    });
+    Ok((best, plots))
+}
+
+/// Merges shard folders (each made by [`run_sweep`] with `--shard`) into `out/sweep.csv`,
+/// sorted by case index, then ranks and plots. The shards must have the same parameter
+/// columns; a case present in several shards must agree (parameters, status, statistics).
+/// Missing cases are reported, not an error.
+pub fn collect(shard_dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    if shard_dirs.is_empty() {
+        bail!("collect: no shard folders given");
+    }
+    let mut meta: Option<SweepMeta> = None;
+    let mut paths: Option<Vec<String>> = None;
+    let mut merged: BTreeMap<usize, (CaseRow, PathBuf)> = BTreeMap::new();
+    for d in shard_dirs {
+        let (p, rows) = table::read_csv(&d.join("sweep.csv"))?;
+        match &paths {
+            None => paths = Some(p),
+            Some(first) => table::check_same_columns(first, &p, d)?,
+        }
+        if let Ok(text) = std::fs::read_to_string(d.join("plan.json")) {
+            let m: SweepMeta = serde_json::from_str(&text).with_context(|| format!("{}/plan.json", d.display()))?;
+            match &meta {
+                Some(first) if !first.same_cases(&m) => {
+                    bail!("{}: a sweep of another case list than the other shards", d.display())
+                }
+                Some(_) => {}
+                None => meta = Some(m),
+            }
+        }
+        for r in rows {
+            let dir = d.join(table::case_dir_name("case", r.case, meta.as_ref().map_or(0, |m| m.cases.len())));
+            if let Some((old, from)) = merged.get(&r.case) {
+                if !old.agrees_with(&r) {
+                    bail!("case {} differs between {} and {}", r.case, from.display(), d.display());
+                }
+                continue;
+            }
+            merged.insert(r.case, (r, dir));
+        }
+    }
+    let paths = paths.unwrap_or_default();
+    let meta = meta.unwrap_or(SweepMeta {
+        plan: PathBuf::new(),
+        params: paths.clone(),
+        grid: None,
+        metric: Metric::Rmse,
+        cases: vec![],
+        objectives: vec![],
+    });
+    std::fs::create_dir_all(out)?;
+    let dirs: BTreeMap<usize, PathBuf> = merged.iter().map(|(k, (_, d))| (*k, d.clone())).collect();
+    let rows: Vec<CaseRow> = merged.into_values().map(|(r, _)| r).collect();
+    if rows.len() < meta.cases.len() {
+        eprintln!("collect: {} of {} cases present", rows.len(), meta.cases.len());
+    }
+    table::write_csv(&out.join("sweep.csv"), &paths, &rows)?;
+    std::fs::write(out.join("plan.json"), serde_json::to_string_pretty(&meta)?)?;
+    finish(out, &meta, &rows, false, |r| dirs[&r.case].clone())?;
+    Ok(())
+}

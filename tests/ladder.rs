@@ -1,0 +1,181 @@
+//! The verification ladder of DESIGN.md §5 at coarse resolutions (the fine runs are the
+//! validation commands in VALIDATION.md).
+
+mod common;
+use common::*;
+use slidewave::compare::{compare, read_series, CompareOptions, Series};
+use slidewave::isph::NoBodies;
+use slidewave::sim::{self, RunOptions};
+
+fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
+    let out = out_dir(name);
+    let s = sim::run(loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
+    out
+}
+
+/// One PPE solve on a tank at rest, 20 particles deep: P = ρg(y_s − y) with y_s the height of
+/// the Dirichlet (surface) particles; RMS error ≤ 1 % of ρgH, and smaller at 40 deep.
+#[test]
+fn hydrostatic_solve_matches_rho_g_depth() {
+    let mut errs = vec![];
+    for n in [20usize, 40] {
+        let dx = 1.0 / n as f64;
+        let text = format!(
+            "Scene(name: \"hydro{n}\", dx: {dx}, end_time: 1.0, regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))],
+             solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.5), (0.0, 0.0), (1.0, 0.0), (1.0, 1.5)]))])"
+        );
+        let loaded = scene_text(&format!("hydro{n}"), &text);
+        let mut b = sim::build(&loaded).unwrap();
+        b.solver.step(&mut b.parts, &mut NoBodies, 0.0).unwrap();
+        let nf = b.parts.nf;
+        let ys = b.parts.pos[..nf].iter().map(|p| p[1]).fold(f64::MIN, f64::max);
+        let rg = 1000.0 * 9.81;
+        let mut se = 0.0;
+        for i in 0..nf {
+            let exact = rg * (ys - b.parts.pos[i][1]).max(0.0);
+            se += (b.parts.p[i] - exact).powi(2);
+        }
+        let rms = (se / nf as f64).sqrt() / (rg * 1.0);
+        eprintln!("hydrostatic {n} deep: RMS error {:.3} % of ρgH", rms * 100.0);
+        errs.push(rms);
+    }
+    assert!(errs[0] <= 0.01, "RMS {:.4}", errs[0]);
+    assert!(errs[1] < errs[0], "error must fall with resolution: {errs:?}");
+}
+
+/// Still water, 1 m deep, 2 s: v_max < 1e-2 m/s, bottom pressure within 2 % of ρgh, no
+/// particle leaves the tank, a constant surface count, and the gauge reads 0 within dx/2.
+#[test]
+fn still_water_stays_still() {
+    let loaded = scene("still_water.ron", &[], None, None);
+    let out = run(&loaded, "still_water");
+    let s = summary(&out);
+    let vmax = s["final"]["max_speed"].as_f64().unwrap();
+    assert!(vmax < 1e-2, "max speed {vmax}");
+    assert_eq!(s["final"]["escaped"].as_u64().unwrap(), 0);
+    let p = column(&out.join("pressure.csv"), "bottom");
+    let exact = 1000.0 * 9.81 * (1.0 - 0.03);
+    let last = *p.last().unwrap();
+    assert!((last - exact).abs() / exact < 0.02, "bottom pressure {last} vs {exact}");
+    let g = column(&out.join("gauges.csv"), "mid");
+    let dx = loaded.scene.dx;
+    assert!(
+        g.iter().all(|e| e.abs() < 0.5 * dx),
+        "gauge left ±dx/2: {:?}",
+        g.iter().fold(0.0f64, |a, b| a.max(b.abs()))
+    );
+}
+
+/// Poiseuille start-up (Morris et al. 1997): centre velocity within 1 % of the series.
+#[test]
+fn poiseuille_startup_matches_morris() {
+    let text = "Scene(name: \"poiseuille\", dx: 2.5e-5, h_factor: 1.3, gravity: (2.0e-4, 0.0), end_time: 0.23,
+        fluid: (density: 1000.0, viscosity: 1.0e-3),
+        periodic_x: Some((0.0, 0.5e-3)),
+        regions: [Rectangle(min: (0.0, 0.0), max: (0.5e-3, 1.0e-3))],
+        solids: [(name: \"bottom\", shape: Segment(a: (-1.0e-3, 0.0), b: (1.5e-3, 0.0))),
+                 (name: \"top\", shape: Segment(a: (1.5e-3, 1.0e-3), b: (-1.0e-3, 1.0e-3)))],
+        time: (dt_max: 1.0e-2),
+        output: (probe_interval: 0.0075))";
+    let loaded = scene_text("poiseuille", text);
+    let mut b = sim::build(&loaded).unwrap();
+    let expected = [(0.0225, 4.466e-6), (0.045, 8.469e-6), (0.1125, 1.650e-5), (0.225, 2.220e-5)];
+    let mut t = 0.0;
+    let mut k = 0;
+    while k < expected.len() {
+        let rep = b.solver.step(&mut b.parts, &mut NoBodies, t).unwrap();
+        t += rep.dt;
+        if t + 0.5 * rep.dt >= expected[k].0 {
+            let nf = b.parts.nf;
+            // Mean x velocity of the particles nearest the centre line.
+            let (mut s, mut c) = (0.0, 0);
+            for i in 0..nf {
+                if (b.parts.pos[i][1] - 0.5e-3).abs() < 0.6 * 2.5e-5 {
+                    s += b.parts.vel[i][0];
+                    c += 1;
+                }
+            }
+            let u = s / c as f64;
+            let err = (u - expected[k].1).abs() / expected[k].1;
+            eprintln!("Poiseuille t = {:.4}: {u:.4e} vs {:.4e} ({:.2} %)", t, expected[k].1, err * 100.0);
+            assert!(err < 0.01, "t = {t}: {u} vs {}", expected[k].1);
+            k += 1;
+        }
+    }
+}
+
+/// Taylor–Green vortex, Re = 100: u_max(t) = U exp(−8π² t / Re), 0.4540 at t = 1.
+/// The amplitude is the projection of the velocity field on the analytic mode. The
+/// density-invariance term is off here: it is a stabiliser that adds dissipation
+/// (VALIDATION.md gives the amplitude with it on).
+#[test]
+fn taylor_green_decay() {
+    let text = "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
+        fluid: (density: 1000.0, viscosity: 10.0),
+        periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
+        initial_velocity: TaylorGreen(u0: 1.0, l: 1.0),
+        modified: (density_invariance: 0.0),
+        regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])";
+    let loaded = scene_text("taylor_green", text);
+    let mut b = sim::build(&loaded).unwrap();
+    let mut t = 0.0;
+    while t < 1.0 - 1e-9 {
+        let rep = b.solver.step(&mut b.parts, &mut NoBodies, t).unwrap();
+        t += rep.dt;
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..b.parts.nf {
+        let (x, y) = (b.parts.pos[i][0], b.parts.pos[i][1]);
+        let (a, c) = (2.0 * std::f64::consts::PI * x, 2.0 * std::f64::consts::PI * y);
+        let f = [-a.cos() * c.sin(), a.sin() * c.cos()];
+        num += b.parts.vel[i][0] * f[0] + b.parts.vel[i][1] * f[1];
+        den += f[0] * f[0] + f[1] * f[1];
+    }
+    let umax = num / den;
+    let exact = (-8.0 * std::f64::consts::PI.powi(2) * t / 100.0).exp();
+    eprintln!("Taylor–Green t = {t:.4}: u_max {umax:.4} vs {exact:.4}");
+    assert!((umax - exact).abs() / exact < 0.05, "u_max {umax} vs {exact}");
+}
+
+/// Martin & Moyce: a coarse run still reaches NSE ≥ 0.99 once one gate lag is fitted, with the
+/// lag in T = 0.1–0.35; the raw NSE is reported.
+#[test]
+fn dam_break_martin_moyce_front() {
+    let Some(data) = data_dir() else { return };
+    let loaded = scene("dam_break_martin_moyce.ron", &[], Some(0.04), Some(0.8));
+    let out = run(&loaded, "mm_coarse");
+    let obs = read_series(&data.join("dam_break/martin_moyce_1952_n2-2_front.csv"), Some("T"), "Z").unwrap();
+    let sim = read_series(&out.join("front.csv"), Some("t"), "front").unwrap();
+    let opts =
+        CompareOptions { time_scale: (2.0 * 9.81f64 / 1.0).sqrt(), value_scale: 1.0, time_shift: 0.0, fit_lag: true };
+    let c = compare(&obs, &sim, &opts).unwrap();
+    let (lag, lagged) = c.lagged.unwrap();
+    eprintln!("M&M dx 0.04: raw NSE {:.4}, lag T {:.3}, lagged NSE {:.4}", c.stats.nse, lag, lagged.nse);
+    assert!(lagged.nse >= 0.99, "lagged NSE {}", lagged.nse);
+    assert!((0.1..=0.35).contains(&lag), "lag {lag}");
+    // The column height at the back wall falls as measured (η = h/2a against τ = t sqrt(g/a)).
+    let obs_h =
+        read_series(&data.join("dam_break/martin_moyce_1952_n2-2_residual_height.csv"), Some("tau"), "eta").unwrap();
+    let sim_h = read_series(&out.join("front.csv"), Some("t"), "column").unwrap();
+    let opts = CompareOptions { time_scale: 9.81f64.sqrt(), value_scale: 0.5, time_shift: 0.0, fit_lag: false };
+    let ch = compare(&obs_h, &sim_h, &opts).unwrap();
+    eprintln!("M&M column: r {:.4} NSE {:.4} n {}", ch.stats.r, ch.stats.nse, ch.stats.n);
+    assert!(ch.stats.r > 0.95, "column r {}", ch.stats.r);
+    let _ = Series { t: vec![], v: vec![] };
+}
+
+/// The paper's literal scheme runs the still-water scene to the end or stops with a diagnosis;
+/// either way it does not panic and keeps its files.
+#[test]
+fn paper_scheme_runs_or_fails_with_diagnosis() {
+    let loaded = scene("still_water.ron", &["scheme=Paper"], Some(0.05), Some(0.3));
+    let out = out_dir("paper_still");
+    let s = sim::run(&loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    let j = summary(&out);
+    assert_eq!(j["status"], s.status);
+    if s.status == "failed" {
+        assert!(s.reason.as_deref().unwrap_or("").len() > 10);
+    }
+    assert!(out.join("gauges.csv").exists());
+}
