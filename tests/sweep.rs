@@ -264,3 +264,44 @@ fn example_plans_parse() {
         }
     }
 }
+
+/// The Heinrich submarine slide, coarse (dx 0.072 m, 1 s, ~4 s a run): a 2 × 2 sweep over
+/// block.mass × block.friction against a reference run at the scene's values (140 kg,
+/// μ = 0.05) ranks that case first, through gauge g4m in gauges.csv. Ignored by default (a
+/// minute on two cores): `cargo test --release --test sweep -- --ignored`.
+#[test]
+#[ignore]
+fn heinrich_sweep_ranks_the_reference_first() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/heinrich_submarine.ron");
+    if !scene.is_file() {
+        return;
+    }
+    let dir = scratch("heinrich");
+    let loaded = load_scene(&scene, &[], Some(0.072), Some(1.0)).unwrap();
+    let reference = dir.join("reference");
+    sim::run(&loaded, &RunOptions { out_dir: reference.clone(), quiet: true }).unwrap();
+    let text = format!(
+        r#"Plan(
+    scene: "{}",
+    set: {{ "dx": "0.072", "end_time": "1" }},
+    params: [
+        Param(path: "block.mass", values: [112.0, 140.0]),
+        Param(path: "block.friction", values: [0.0, 0.05]),
+    ],
+    objective: Objective(data: "reference/gauges.csv", data_column: "g4m",
+                         sim_file: "gauges.csv", sim_column: "g4m", metric: "rmse"),
+)"#,
+        scene.display()
+    );
+    let p = dir.join("heinrich_plan.ron");
+    std::fs::write(&p, text).unwrap();
+    let rep = run_sweep(&p, &dir.join("out"), 2, None, false).unwrap();
+    let best = &rep.rows[rep.best.unwrap()];
+    assert_eq!(best.values, [140.0, 0.05], "{:?}", rep.rows);
+    // A run that fails (coarse runs can blow up at the stopper) ranks after every ok run.
+    let order = table::rank(&rep.rows, rep.metric);
+    let first_bad = order.iter().position(|&i| rep.rows[i].status != "ok");
+    assert!(first_bad.is_none_or(|k| order[k..].iter().all(|&i| rep.rows[i].status != "ok")));
+    assert!(dir.join("out/plots/rmse_map.png").is_file());
+    assert!(dir.join("out/plots/best_g4m.png").is_file());
+}

@@ -25,10 +25,10 @@ impl Series {
 
     /// Writes one row; `None` values are written as empty fields (no value, e.g. a dry gauge).
     pub fn row(&mut self, t: f64, values: &[Option<f64>]) -> std::io::Result<()> {
-        write!(self.w, "{t:.6}")?;
+        write!(self.w, "{t:.9}")?;
         for v in values {
             match v {
-                Some(v) => write!(self.w, ",{v:.6e}")?,
+                Some(v) => write!(self.w, ",{v:.9e}")?,
                 None => write!(self.w, ",")?,
             }
         }
@@ -38,9 +38,9 @@ impl Series {
 
     /// Writes a row with a leading text field after t (bodies.csv has the body name there).
     pub fn row_named(&mut self, t: f64, name: &str, values: &[f64]) -> std::io::Result<()> {
-        write!(self.w, "{t:.6},{name}")?;
+        write!(self.w, "{t:.9},{name}")?;
         for v in values {
-            write!(self.w, ",{v:.6e}")?;
+            write!(self.w, ",{v:.9e}")?;
         }
         writeln!(self.w)?;
         self.w.flush()

@@ -1,0 +1,105 @@
+//! The block: Rapier's dry slide, sticking, the stopper, buoyancy, the prescribed slide and
+//! the coarse Heinrich scenes.
+
+mod common;
+use common::*;
+use slidewave::sim::{self, RunOptions};
+
+fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
+    let out = out_dir(name);
+    let s = sim::run(loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
+    out
+}
+
+fn displacement(out: &std::path::Path) -> (Vec<f64>, Vec<f64>) {
+    let p = out.join("bodies.csv");
+    let (t, x, y) = (times(&p), column(&p, "x"), column(&p, "y"));
+    let s = x.iter().zip(&y).map(|(a, b)| ((a - x[0]).powi(2) + (b - y[0]).powi(2)).sqrt()).collect();
+    (t, s)
+}
+
+#[test]
+fn dry_slide_follows_coulomb_law_and_stopper_stops_it() {
+    let out = run(&scene("dry_slide.ron", &[], None, Some(1.2)), "dry_slide");
+    let (t, s) = displacement(&out);
+    let a = 9.81 * (30f64.to_radians().sin() - 0.2 * 30f64.to_radians().cos());
+    assert!((a - 3.2059).abs() < 1e-3);
+    for (ti, si) in t.iter().zip(&s).filter(|(t, _)| **t > 0.1) {
+        let exact = 0.5 * a * ti * ti;
+        assert!((si - exact).abs() / exact < 0.005, "t = {ti}: {si} vs {exact}");
+    }
+    // tan 30° = 0.577 ≤ μ = 0.7: it sticks.
+    let out = run(&scene("dry_slide.ron", &["block.friction=0.7"], None, Some(1.0)), "dry_slide_stick");
+    let (_, s) = displacement(&out);
+    assert!(s.iter().all(|v| *v < 1e-4), "moved {:?}", s.last());
+    // Long enough to reach the stopper: it stops there without tumbling.
+    let out = run(&scene("dry_slide.ron", &[], None, Some(2.5)), "dry_slide_stop");
+    let p = out.join("bodies.csv");
+    let (vx, angle) = (column(&p, "vx"), column(&p, "angle"));
+    assert!(vx.last().unwrap().abs() < 1e-2, "still moving: {:?}", vx.last());
+    assert!(angle.iter().all(|a| a.abs() < 1e-6), "tumbled");
+}
+
+/// A fixed block (prescribed slide that never starts) fully submerged feels ρ g V.
+#[test]
+fn submerged_fixed_block_feels_buoyancy() {
+    let text = "Scene(name: \"buoyancy\", dx: 0.02, end_time: 0.4,
+        regions: [Rectangle(min: (0.0, 0.0), max: (2.0, 1.0))],
+        solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.5), (0.0, 0.0), (2.0, 0.0), (2.0, 1.5)]))],
+        block: Some((name: \"block\", points: [(0.9, 0.4), (1.1, 0.4), (1.1, 0.6), (0.9, 0.6)], density: Some(2000.0),
+                     motion: LnCosh(a0: 1.0, u_t: 1.0, stop: 0.0))),
+        output: (probe_interval: 0.02))";
+    let out = run(&scene_text("buoyancy", text), "buoyancy");
+    let p = out.join("bodies.csv");
+    let fy = column(&p, "fp_y");
+    let t = times(&p);
+    // Mean over the last 0.2 s (after the start-up transient).
+    let v: Vec<f64> = t.iter().zip(&fy).filter(|(t, _)| **t >= 0.2).map(|(_, f)| *f).collect();
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let exact = 1000.0 * 9.81 * 0.04;
+    eprintln!("buoyancy {mean:.2} N/m vs ρgV = {exact:.2} N/m");
+    assert!((mean - exact).abs() / exact < 0.02, "{mean} vs {exact}");
+}
+
+/// The prescribed s = s0 ln cosh(t/t0) slide is followed exactly and the fluid load on it is
+/// reported.
+#[test]
+fn prescribed_slide_is_followed_and_loaded() {
+    let text = std::fs::read_to_string(root().join("scenes/heinrich_submarine.ron")).unwrap();
+    let text = text
+        .replace("lock_rotation: true,", "lock_rotation: true,\n        motion: LnCosh(a0: 2.0, u_t: 1.0, stop: 0.6),");
+    let mut loaded = scene_text("prescribed", &text);
+    loaded.scene =
+        slidewave::scene::load::apply_overrides(&loaded.scene, &["dx=0.06".into(), "end_time=0.4".into()]).unwrap();
+    let out = run(&loaded, "prescribed_lncosh");
+    let (t, s) = displacement(&out);
+    let (s0, t0) = (1.0 / 2.0, 1.0 / 2.0);
+    for (ti, si) in t.iter().zip(&s) {
+        let exact = (s0 * (ti / t0).cosh().ln()).min(0.6);
+        assert!((si - exact).abs() <= 1e-6 * exact.max(1e-3), "t = {ti}: {si} vs {exact}");
+    }
+    let fp = column(&out.join("bodies.csv"), "fp_x");
+    assert!(fp.iter().skip(2).any(|f| f.abs() > 1.0), "no fluid load reported");
+}
+
+/// Coarse Heinrich runs: the block reaches the stopper along the 45° slope and a wave of more
+/// than 5 mm reaches the 4 m gauge.
+#[test]
+fn heinrich_coarse_submarine_and_aerial() {
+    for file in ["heinrich_submarine.ron", "heinrich_aerial.ron"] {
+        let out = run(&scene(file, &[], Some(0.036), Some(3.0)), file);
+        let p = out.join("bodies.csv");
+        let (x, y, vx) = (column(&p, "x"), column(&p, "y"), column(&p, "vx"));
+        let (dxs, dys) = (x.last().unwrap() - x[0], y.last().unwrap() - y[0]);
+        assert!(dxs > 0.3, "{file}: block moved only {dxs} m");
+        assert!((dys / dxs + 1.0).abs() < 0.02, "{file}: not along the 45° slope ({dxs}, {dys})");
+        assert!(vx.last().unwrap().abs() < 0.05, "{file}: block not stopped");
+        let g = column(&out.join("gauges.csv"), "g4m");
+        let amp = g.iter().filter(|v| v.is_finite()).fold(0.0f64, |a, b| a.max(b.abs()));
+        eprintln!("{file}: block travelled {:.3} m, |η| max at 4 m = {amp:.4} m", (dxs * dxs + dys * dys).sqrt());
+        assert!(amp > 0.005, "{file}: wave at 4 m only {amp} m");
+        let gs = std::fs::read_to_string(out.join("gauges.csv")).unwrap();
+        assert!(gs.lines().next().unwrap() == "t,g4m,g8m,g12m");
+    }
+}
