@@ -80,6 +80,43 @@ enum Cmd {
     },
     /// Draw the run's gauges, front, bodies and profiles into RUN_DIR/plots.
     Plot { run_dir: PathBuf },
+    /// Run a parameter grid (or Latin-hypercube samples) of a plan; `sweep collect` merges shards.
+    #[command(args_conflicts_with_subcommands = true)]
+    Sweep {
+        #[command(subcommand)]
+        collect: Option<SweepCmd>,
+        /// Plan file (.ron).
+        plan: Option<PathBuf>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Cases run in parallel.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Run only shard K of N (e.g. 2/4), for cluster job arrays.
+        #[arg(long)]
+        shard: Option<String>,
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Calibrate a plan's parameters with bounded Nelder–Mead.
+    Tune {
+        plan: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCmd {
+    /// Merge shard folders into OUT/sweep.csv.
+    Collect {
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 pub fn main() -> anyhow::Result<i32> {
@@ -155,6 +192,23 @@ pub fn main() -> anyhow::Result<i32> {
             let entries = run_compare(&run_dir, &reqs, &opts)?;
             print!("{}", format_table(&entries));
             println!("wrote {}", run_dir.join("compare.json").display());
+            Ok(0)
+        }
+        Cmd::Sweep { collect: Some(SweepCmd::Collect { shards, out }), .. } => {
+            slidewave::sweep::collect(&shards, &out)?;
+            println!("wrote {}", out.join("sweep.csv").display());
+            Ok(0)
+        }
+        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet } => {
+            let Some(plan) = plan else { bail!("slidewave sweep needs a PLAN file (or `sweep collect`)") };
+            let Some(out) = out else { bail!("slidewave sweep needs --out DIR") };
+            let shard = shard.as_deref().map(slidewave::sweep::parse_shard).transpose()?;
+            let rep = slidewave::sweep::run_sweep(&plan, &out, jobs.max(1), shard, quiet)?;
+            Ok(if rep.rows.iter().any(|r| r.status == "error") { 1 } else { 0 })
+        }
+        Cmd::Tune { plan, out, quiet } => {
+            slidewave::sweep::tune(&plan, &out, quiet)?;
+            println!("wrote {}", out.join("best.json").display());
             Ok(0)
         }
         Cmd::Plot { run_dir } => {
