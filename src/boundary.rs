@@ -6,7 +6,7 @@
 //! fills the corners; candidates closer than dx/2 to an accepted particle are dropped.
 
 use crate::scene::geometry::{in_polygon, Edge, SolidGeometry};
-use crate::scene::Region;
+use crate::scene::{Region, P2};
 use std::collections::HashMap;
 
 /// One sampled boundary particle.
@@ -92,7 +92,7 @@ pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec
     let mut spacing = Spacing::new(0.5 * dx);
     let keep = |p: [f64; 2]| !solids.iter().any(|g| g.contains(p, -0.45 * dx));
     for r in regions {
-        let (min, max, poly): ((f64, f64), (f64, f64), Option<Vec<[f64; 2]>>) = match r {
+        let (min, max, poly): (P2, P2, Option<Vec<[f64; 2]>>) = match r {
             Region::Rectangle { min, max } => (*min, *max, None),
             Region::Polygon { points } => {
                 let xs = points.iter().map(|p| p.0);

@@ -8,7 +8,7 @@ mod recorder;
 pub use build::{build, BuildError, Built};
 pub use coupling::RapierCoupling;
 
-use crate::isph::{Coupling, NoBodies, Solver};
+use crate::isph::{Coupling, NoBodies};
 use crate::output::Summary;
 use crate::scene::LoadedScene;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -34,7 +34,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     let mut summary = b.summary_header(loaded);
     let mut rec = Recorder::new(&opts.out_dir, loaded, &b)?;
     let start = Instant::now();
-    let bar = progress_bar(opts.quiet, scene.end_time);
+    let bar = progress_bar(opts.quiet);
     let mut t = 0.0;
     rec.sample(t, &b, true)?;
     let end = scene.end_time;
@@ -93,7 +93,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     Ok(summary)
 }
 
-fn progress_bar(quiet: bool, end: f64) -> ProgressBar {
+fn progress_bar(quiet: bool) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
@@ -102,7 +102,6 @@ fn progress_bar(quiet: bool, end: f64) -> ProgressBar {
         ProgressStyle::with_template("{bar:30} {percent:>3}% ETA {eta} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let _ = end;
     bar
 }
 
@@ -112,5 +111,3 @@ pub fn default_out_dir(loaded: &LoadedScene) -> PathBuf {
 }
 
 pub use build::solver_config;
-#[allow(unused_imports)]
-use Solver as _;

@@ -3,7 +3,7 @@
 
 mod common;
 use common::*;
-use slidewave::compare::{compare, read_series, CompareOptions, Series};
+use slidewave::compare::{compare, read_series, CompareOptions};
 use slidewave::isph::NoBodies;
 use slidewave::sim::{self, RunOptions};
 
@@ -162,7 +162,6 @@ fn dam_break_martin_moyce_front() {
     let ch = compare(&obs_h, &sim_h, &opts).unwrap();
     eprintln!("M&M column: r {:.4} NSE {:.4} n {}", ch.stats.r, ch.stats.nse, ch.stats.n);
     assert!(ch.stats.r > 0.95, "column r {}", ch.stats.r);
-    let _ = Series { t: vec![], v: vec![] };
 }
 
 /// The paper's literal scheme runs the still-water scene to the end or stops with a diagnosis;

@@ -59,7 +59,8 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
     }
     for (name, p) in [("periodic_x", s.periodic_x), ("periodic_y", s.periodic_y)] {
         if let Some((lo, hi)) = p {
-            if !(hi > lo) {
+            // Also refuses NaN bounds.
+            if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
                 return Err(bad(name, format!("needs lo < hi (got ({lo}, {hi}))")));
             }
         }
