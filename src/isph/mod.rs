@@ -167,6 +167,9 @@ pub struct Solver {
     /// Largest fluid acceleration of the last step (m/s²), for the force time-step limit.
     pub last_acc_max: f64,
     pub steps: usize,
+    /// `SLIDEWAVE_DUMP_PPE=DIR`: write every 50th PPE (matrix, rhs, warm start) there, for
+    /// tuning the linear solver on real matrices. Read once, at construction.
+    dump_ppe: Option<std::path::PathBuf>,
 }
 
 impl Solver {
@@ -180,6 +183,7 @@ impl Solver {
             times: StageTimes::default(),
             last_acc_max: 0.0,
             steps: 0,
+            dump_ppe: std::env::var_os("SLIDEWAVE_DUMP_PPE").map(std::path::PathBuf::from),
         }
     }
 

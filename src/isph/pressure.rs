@@ -142,6 +142,11 @@ impl Solver {
         let ws = &mut self.ws;
         ws.rhs_u.clear();
         ws.rhs_u.extend(ws.scratch2[..n].iter().map(|t| t[0]));
+        if let Some(dir) = &self.dump_ppe {
+            if self.steps % 50 == 0 {
+                let _ = dump_system(&dir.join(format!("ppe_{:06}.txt", self.steps)), &self.matrix, &ws.rhs_u, &ws.x);
+            }
+        }
         let info = if n == 0 {
             SolveInfo { converged: true, ..Default::default() }
         } else if self.cfg.scheme == Scheme::Paper {
@@ -156,4 +161,17 @@ impl Solver {
         });
         Ok(info)
     }
+}
+
+/// Writes a linear system as text: `n nnz`, then row_ptr, col_idx, values, b and x0, one line each.
+fn dump_system(path: &std::path::Path, a: &crate::linsolve::CsrMatrix, b: &[f64], x: &[f64]) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{} {}", a.nrows, a.values.len())?;
+    let line = |w: &mut std::io::BufWriter<std::fs::File>, v: Vec<String>| writeln!(w, "{}", v.join(" "));
+    line(&mut w, a.row_ptr.iter().map(|v| v.to_string()).collect())?;
+    line(&mut w, a.col_idx.iter().map(|v| v.to_string()).collect())?;
+    line(&mut w, a.values.iter().map(|v| format!("{v:e}")).collect())?;
+    line(&mut w, b.iter().map(|v| format!("{v:e}")).collect())?;
+    line(&mut w, x.iter().map(|v| format!("{v:e}")).collect())
 }

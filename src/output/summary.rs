@@ -19,6 +19,9 @@ pub struct PpeStats {
     pub residual_max: f64,
     pub unconverged_steps: usize,
     pub unknowns_mean: f64,
+    /// Seconds spent building preconditioners and iterating, summed over the run.
+    pub setup_s: f64,
+    pub iterate_s: f64,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]

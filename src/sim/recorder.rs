@@ -249,6 +249,8 @@ impl Summary {
         p.residual_mean = (p.residual_mean * n + rep.ppe.relative_residual) / m;
         p.residual_max = p.residual_max.max(rep.ppe.relative_residual);
         p.unknowns_mean = (p.unknowns_mean * n + rep.unknowns as f64) / m;
+        p.setup_s += rep.ppe.setup_s;
+        p.iterate_s += rep.ppe.solve_s;
         if !rep.ppe.converged {
             p.unconverged_steps += 1;
         }
