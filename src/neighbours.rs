@@ -84,6 +84,14 @@ impl NeighbourList {
         Self::default()
     }
 
+    /// The first `nf` particles (the fluid) in the cell order of the last build: applying it
+    /// as a permutation puts neighbours next to each other in memory.
+    pub fn fluid_cell_order(&self, nf: usize, out: &mut Vec<u32>) -> bool {
+        out.clear();
+        out.extend(self.sorted.iter().copied().filter(|&i| (i as usize) < nf));
+        out.len() == nf
+    }
+
     /// Neighbours of fluid particle `i`.
     #[inline]
     pub fn of(&self, i: usize) -> &[Pair] {

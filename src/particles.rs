@@ -36,6 +36,8 @@ pub struct Particles {
     /// Density (kg/m³) of the fluid particles (ρ0 in the modified scheme; ρ* in the paper's).
     pub rho: Vec<f64>,
     pub flag: Vec<SurfaceFlag>,
+    /// Acceleration of the fluid particles over the last step (m/s²).
+    pub acc: Vec<[f64; 2]>,
     /// Acceleration of the boundary particles (m/s²), indexed by `w − nf`.
     pub wall_acc: Vec<[f64; 2]>,
     /// Unit normal into the fluid of the wall a boundary particle was sampled from.
@@ -69,7 +71,13 @@ impl Particles {
 
     /// Reorders the fluid particles by `perm` (new index k takes old index perm[k]), to keep
     /// neighbours close in memory.
-    pub fn permute_fluid(&mut self, perm: &[u32], scratch2: &mut Vec<[f64; 2]>, scratch1: &mut Vec<f64>) {
+    pub fn permute_fluid(
+        &mut self,
+        perm: &[u32],
+        scratch2: &mut Vec<[f64; 2]>,
+        scratch1: &mut Vec<f64>,
+        scratch_f: &mut Vec<SurfaceFlag>,
+    ) {
         let nf = self.nf;
         fn apply2(v: &mut [[f64; 2]], perm: &[u32], s: &mut Vec<[f64; 2]>) {
             s.clear();
@@ -84,9 +92,11 @@ impl Particles {
         debug_assert_eq!(perm.len(), nf);
         apply2(&mut self.pos[..nf], perm, scratch2);
         apply2(&mut self.vel[..nf], perm, scratch2);
+        apply2(&mut self.acc, perm, scratch2);
         apply1(&mut self.p, perm, scratch1);
         apply1(&mut self.rho, perm, scratch1);
-        let flags: Vec<SurfaceFlag> = perm.iter().map(|&i| self.flag[i as usize]).collect();
-        self.flag.copy_from_slice(&flags);
+        scratch_f.clear();
+        scratch_f.extend(perm.iter().map(|&i| self.flag[i as usize]));
+        self.flag.copy_from_slice(scratch_f);
     }
 }

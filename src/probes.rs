@@ -152,6 +152,7 @@ mod tests {
             p: vec![0.0; n],
             rho: vec![1000.0; n],
             flag: vec![SurfaceFlag::Interior; n],
+            acc: vec![[0.0; 2]; n],
             pos,
             mass: 1000.0 * dx * dx,
             rho0: 1000.0,

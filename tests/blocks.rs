@@ -103,3 +103,24 @@ fn heinrich_coarse_submarine_and_aerial() {
         assert!(gs.lines().next().unwrap() == "t,g4m,g8m,g12m");
     }
 }
+
+/// A free body of half the water's density floats with half its height submerged: started at
+/// that draft it stays there (mean and every sample within 5 %), measured against the water
+/// level next to it.
+#[test]
+fn half_density_body_floats_at_half_height() {
+    let text = "Scene(name: \"floating\", dx: 0.02, end_time: 2.0,
+        regions: [Rectangle(min: (0.0, 0.0), max: (2.0, 1.0))],
+        solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.6), (0.0, 0.0), (2.0, 0.0), (2.0, 1.6)]))],
+        block: Some((name: \"box\", points: [(0.9, 0.9), (1.1, 0.9), (1.1, 1.1), (0.9, 1.1)], density: Some(500.0))),
+        output: (probe_interval: 0.02, gauges: [(name: \"left\", x: 0.86), (name: \"right\", x: 1.14)]))";
+    let out = run(&scene_text("floating", text), "floating");
+    let (b, g) = (out.join("bodies.csv"), out.join("gauges.csv"));
+    let (y, left, right) = (column(&b, "y"), column(&g, "left"), column(&g, "right"));
+    let n = y.len().min(left.len());
+    let drafts: Vec<f64> = (0..n).map(|k| 1.0 + 0.5 * (left[k] + right[k]) - (y[k] - 0.1)).collect();
+    let mean = drafts.iter().sum::<f64>() / n as f64;
+    eprintln!("floating box: mean draft {mean:.4} m (expected 0.1)");
+    assert!((mean - 0.1).abs() < 0.005, "mean draft {mean}");
+    assert!(drafts.iter().all(|d| (d - 0.1).abs() < 0.005), "draft left ±5 %");
+}

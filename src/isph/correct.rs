@@ -63,8 +63,9 @@ impl Solver {
         let (p, flag, wacc) = (&parts.p, &parts.flag, &parts.wall_acc);
         parts.vel[..nf]
             .par_iter_mut()
+            .zip(parts.acc.par_iter_mut())
             .enumerate()
-            .map(|(i, u)| {
+            .map(|(i, (u, acc))| {
                 if flag[i] == SurfaceFlag::Isolated {
                     *u = [us[i][0] + dt * gadd[0], us[i][1] + dt * gadd[1]];
                 } else {
@@ -86,6 +87,7 @@ impl Solver {
                     *u = [us[i][0] + dt * (gadd[0] - gp[0] / rho0), us[i][1] + dt * (gadd[1] - gp[1] / rho0)];
                 }
                 let du = [u[0] - vel0[i][0], u[1] - vel0[i][1]];
+                *acc = [du[0] / dt, du[1] / dt];
                 (du[0] * du[0] + du[1] * du[1]).sqrt() / dt
             })
             .reduce(|| 0.0, f64::max)

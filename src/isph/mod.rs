@@ -94,6 +94,16 @@ pub enum StepError {
     Bodies { t: f64, what: String },
 }
 
+impl StepError {
+    /// Stamps the time on errors raised by stages that do not know it.
+    pub(crate) fn at(self, t: f64) -> Self {
+        match self {
+            StepError::Pressure { what, .. } => StepError::Pressure { t, what },
+            e => e,
+        }
+    }
+}
+
 /// Everything the solver needs from the scene, resolved once.
 #[derive(Clone, Debug)]
 pub struct SolverConfig {
@@ -153,6 +163,9 @@ pub(crate) struct Workspace {
     pub acc: Vec<[f64; 2]>,
     pub rho_star: Vec<f64>,
     pub scratch2: Vec<[f64; 2]>,
+    pub perm: Vec<u32>,
+    pub scratch1: Vec<f64>,
+    pub scratch_flags: Vec<crate::particles::SurfaceFlag>,
     pub loads: Vec<BodyLoad>,
 }
 

@@ -16,14 +16,45 @@ use rayon::prelude::*;
 
 impl Solver {
     /// Acceleration the walls' hydrostatic offset carries: g − a_w where gravity is handled
-    /// outside the PPE, −a_w where it is in u*; zero when the option is off.
+    /// outside the PPE, −a_w where it is in u*; zero when the option is off. a_w is the
+    /// body's acceleration over the previous step and is left out by default: fed back
+    /// through the fluid force it makes light bodies unstable (the explicit added-mass
+    /// instability: a floating box of half the water's density blows up within 0.2 s), and
+    /// the body's velocity already enters through the divergence source.
     pub(crate) fn wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
         let m = &self.cfg.modified;
         if self.cfg.scheme == Scheme::Paper || !m.wall_hydrostatic {
             return [0.0, 0.0];
         }
         let g = if m.gravity_outside_ppe { self.cfg.gravity } else { [0.0, 0.0] };
-        [g[0] - a_w[0], g[1] - a_w[1]]
+        let a = if m.wall_body_acceleration { a_w } else { [0.0, 0.0] };
+        [g[0] - a[0], g[1] - a[1]]
+    }
+
+    /// Dirichlet values of the surface particles. A surface particle stands dx/2 inside the
+    /// free surface, so P = 0 belongs at r_s + (dx/2) n, not at r_s: linear extrapolation with
+    /// ∇P = ρ(g − a) gives P_s = −(dx/2) ρ (g − a_s)·n (n the outward normal, a_s the particle's
+    /// acceleration over the last step), clamped at 0 so the surface never pulls. Off (and in
+    /// the paper's scheme) P_s = 0. Isolated particles are 0.
+    pub(crate) fn surface_pressure(&mut self, parts: &mut Particles) {
+        let on = self.cfg.scheme == Scheme::Modified && self.cfg.modified.surface_offset;
+        let half = 0.5 * self.cfg.dx;
+        let (g, rho0) = (self.cfg.gravity, parts.rho0);
+        let gc = &self.ws.grad_c;
+        let (flag, acc) = (&parts.flag, &parts.acc);
+        parts.p.par_iter_mut().enumerate().for_each(|(i, p)| match flag[i] {
+            SurfaceFlag::Interior => {}
+            SurfaceFlag::Isolated => *p = 0.0,
+            SurfaceFlag::Surface => {
+                *p = 0.0;
+                let l = (gc[i][0] * gc[i][0] + gc[i][1] * gc[i][1]).sqrt();
+                if on && l > 0.0 {
+                    let n = [-gc[i][0] / l, -gc[i][1] / l];
+                    let ga = [g[0] - acc[i][0], g[1] - acc[i][1]];
+                    *p = (-half * rho0 * (ga[0] * n[0] + ga[1] * n[1])).max(0.0);
+                }
+            }
+        });
     }
 
     /// Assembles the PPE in CSR. `rho` is the density used in the Laplacian weights (ρ0, or
@@ -122,9 +153,20 @@ impl Solver {
         let rhs_full = &ws.rhs;
         ws.scratch2.resize(n, [0.0; 2]);
         let p_old = &parts.p;
+        // Known surface pressures move to the right-hand side: a_ij P_j for Dirichlet j.
+        let p_dir = |j: usize| if pinned && j == 0 { 0.0 } else { p_old[j] };
         ws.scratch2.par_iter_mut().enumerate().for_each(|(r, t)| {
             let i = unknown_of[r] as usize;
-            *t = [rhs_full[i], p_old[i]];
+            let mut b = rhs_full[i];
+            for q in nl.of(i) {
+                let j = q.j as usize;
+                if j < nf && j != i && unknown[j] == u32::MAX {
+                    let s = rho[i] + rho[j];
+                    let aij = -8.0 * m / (s * s) * (q.r2() * q.fg) / (q.r2() + eta2);
+                    b += aij * p_dir(j);
+                }
+            }
+            *t = [b, p_old[i]];
         });
         if pinned {
             // The pinned row's equation holds automatically once Σb = 0 (A·1 = 0).
@@ -155,9 +197,14 @@ impl Solver {
         } else {
             self.psolver.solve(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve).map_err(|e| e.to_string())?
         };
-        let (unknown, x) = (&ws.unknown, &ws.x);
+        let (unknown, x, flag) = (&ws.unknown, &ws.x, &parts.flag);
+        // Dirichlet particles keep the surface value set before assembly; the pinned one is 0.
         parts.p.par_iter_mut().enumerate().for_each(|(i, p)| {
-            *p = if unknown[i] == u32::MAX { 0.0 } else { x[unknown[i] as usize] };
+            if unknown[i] != u32::MAX {
+                *p = x[unknown[i] as usize];
+            } else if flag[i] != SurfaceFlag::Surface {
+                *p = 0.0;
+            }
         });
         Ok(info)
     }

@@ -70,6 +70,7 @@ impl Solver {
         // Boundary particles must sit at the bodies' pose before the neighbour search.
         timed(&mut times.boundaries, || bodies.update_boundaries(parts));
         timed(&mut times.neighbours, || {
+            self.reorder_fluid(parts);
             // Put stray particles back before the search, so their pairs are exact.
             let solids = std::mem::take(&mut self.cfg.solids);
             let mut geoms: Vec<&crate::scene::geometry::SolidGeometry> = solids.iter().collect();
@@ -87,8 +88,8 @@ impl Solver {
             self.ws.vel0.copy_from_slice(&parts.vel[..nf]);
         });
         match self.cfg.scheme {
-            Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times)?,
-            Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times)?,
+            Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
+            Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
         }
         // Forces use this step's pressure and the bodies' pre-step velocities; the bodies
         // then move over the same dt the fluid does.
@@ -108,6 +109,17 @@ impl Solver {
         Ok(rep)
     }
 
+    /// Every `REORDER_EVERY` steps the fluid particles are renumbered in the previous
+    /// search's cell order, so that a particle's neighbours sit close to it in memory.
+    fn reorder_fluid(&mut self, parts: &mut Particles) {
+        const REORDER_EVERY: usize = 25;
+        if self.steps % REORDER_EVERY != 0 || !self.nl.fluid_cell_order(parts.nf, &mut self.ws.perm) {
+            return;
+        }
+        let ws = &mut self.ws;
+        parts.permute_fluid(&ws.perm, &mut ws.scratch2, &mut ws.scratch1, &mut ws.scratch_flags);
+    }
+
     fn build_neighbours(&mut self, parts: &Particles) {
         let (k, px, py) = (self.cfg.kernel, self.cfg.periodic_x, self.cfg.periodic_y);
         self.nl.build(&parts.pos, parts.nf, &k, px, py);
@@ -125,7 +137,10 @@ impl Solver {
             self.update_viscosity(parts);
             self.predict(parts, dt, g);
         });
-        timed(&mut times.surface, || self.detect_surface(parts, None));
+        timed(&mut times.surface, || {
+            self.detect_surface(parts, None);
+            self.surface_pressure(parts);
+        });
         rep.unknowns = timed(&mut times.pressure_assemble, || {
             self.ppe_source_modified(parts, dt);
             self.assemble_ppe(parts)
@@ -163,6 +178,7 @@ impl Solver {
             self.detect_surface(parts, Some((&rho, beta_rho0)));
             self.ws.rho_star = rho;
         });
+        self.surface_pressure(parts);
         rep.unknowns = timed(&mut times.pressure_assemble, || self.assemble_ppe(parts));
         if rep.unknowns == nf {
             rep.diagnostic = Some(

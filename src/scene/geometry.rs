@@ -157,7 +157,16 @@ fn polyline(pts: &[[f64; 2]], t: f64) -> SolidGeometry {
 impl SolidGeometry {
     /// Whether `q` is inside the solid, more than `eps` from its surface.
     pub fn contains(&self, q: [f64; 2], eps: f64) -> bool {
-        self.parts.iter().any(|part| in_convex(part, q, eps))
+        // A bounding-box test first: most queries are far from most parts.
+        let m = (-eps).max(0.0);
+        self.parts.iter().any(|part| {
+            let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+            for p in part {
+                lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+            }
+            q[0] >= lo[0] - m && q[0] <= hi[0] + m && q[1] >= lo[1] - m && q[1] <= hi[1] + m && in_convex(part, q, eps)
+        })
     }
 
     /// Distance from `q` to the nearest fluid-facing edge.

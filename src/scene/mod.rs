@@ -254,8 +254,14 @@ pub struct ModifiedOptions {
     pub gravity_outside_ppe: bool,
     /// Walls carry P_w = P_f + ρ(g − a_w)·(r_w − r_f); off: P_w = P_f.
     pub wall_hydrostatic: bool,
+    /// Include the moving body's (lagged) acceleration a_w in the wall condition. Off by
+    /// default: it destabilises light bodies (explicit added-mass instability).
+    pub wall_body_acceleration: bool,
     pub surface: SurfaceDetection,
     pub div_r_threshold: f64,
+    /// Surface particles carry the pressure extrapolated from P = 0 at dx/2 outside them
+    /// (the true free surface); off: P = 0 on the surface particles themselves.
+    pub surface_offset: bool,
     /// Kernel-gradient-corrected (renormalised) pressure gradient.
     pub kernel_correction: bool,
     /// Velocity-scaled Fickian shifting coefficient A (0 switches shifting off).
@@ -277,8 +283,10 @@ impl Default for ModifiedOptions {
         ModifiedOptions {
             gravity_outside_ppe: true,
             wall_hydrostatic: true,
+            wall_body_acceleration: false,
             surface: SurfaceDetection::DivR,
             div_r_threshold: 1.5,
+            surface_offset: true,
             kernel_correction: true,
             shifting: 2.0,
             shift_cap: 0.1,

@@ -124,6 +124,7 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
         p: vec![0.0; nf],
         rho: vec![rho0; nf],
         flag: vec![SurfaceFlag::Interior; nf],
+        acc: vec![[0.0; 2]; nf],
         wall_acc: vec![[0.0; 2]; walls.len()],
         wall_normal: walls.iter().map(|w| w.0.normal).collect(),
         wall_depth: walls.iter().map(|w| w.0.depth).collect(),
