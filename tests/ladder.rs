@@ -176,6 +176,7 @@ fn dam_break_martin_moyce_front() {
         CompareOptions { time_scale: (2.0 * 9.81f64 / 1.0).sqrt(), value_scale: 1.0, time_shift: 0.0, fit_lag: true };
     let c = compare(&obs, &sim, &opts).unwrap();
     let (lag, lagged) = c.lagged.unwrap();
+    check_compare_cli_against_independent(&out, &data.join("dam_break/martin_moyce_1952_n2-2_front.csv"));
     eprintln!("M&M dx 0.04: raw NSE {:.4}, lag T {:.3}, lagged NSE {:.4}", c.stats.nse, lag, lagged.nse);
     assert!(lagged.nse >= 0.99, "lagged NSE {}", lagged.nse);
     assert!((0.1..=0.35).contains(&lag), "lag {lag}");
@@ -202,4 +203,58 @@ fn paper_scheme_runs_or_fails_with_diagnosis() {
         assert!(s.reason.as_deref().unwrap_or("").len() > 10);
     }
     assert!(out.join("gauges.csv").exists());
+}
+
+/// `slidewave compare` (the CLI, through compare.json) against an independent computation:
+/// plain parsing, linear interpolation of the simulated front at the measured times, and the
+/// five statistics written out from their definitions. Agreement to 1e-6.
+fn check_compare_cli_against_independent(run_dir: &std::path::Path, data: &std::path::Path) {
+    let k = (2.0 * 9.81f64).sqrt();
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_slidewave"))
+        .args(["compare", run_dir.to_str().unwrap(), "--data", data.to_str().unwrap(), "--column", "Z"])
+        .args(["--sim-file", "front.csv", "--sim-column", "front", "--time-scale", &k.to_string()])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_dir.join("compare.json")).unwrap()).unwrap();
+    let e = &json[0];
+    let rows = |p: &std::path::Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .skip(1)
+            .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
+            .collect()
+    };
+    let sim: Vec<(f64, f64)> = rows(&run_dir.join("front.csv")).iter().map(|r| (r[0] * k, r[1])).collect();
+    let (mut o, mut s) = (vec![], vec![]);
+    for r in rows(data) {
+        let t = r[0];
+        if let Some(w) = sim.windows(2).find(|w| w[0].0 <= t && t <= w[1].0) {
+            let f = if w[1].0 > w[0].0 { (t - w[0].0) / (w[1].0 - w[0].0) } else { 0.0 };
+            o.push(r[1]);
+            s.push(w[0].1 + f * (w[1].1 - w[0].1));
+        }
+    }
+    let n = o.len() as f64;
+    let (mo, ms) = (o.iter().sum::<f64>() / n, s.iter().sum::<f64>() / n);
+    let cov: f64 = o.iter().zip(&s).map(|(a, b)| (a - mo) * (b - ms)).sum();
+    let vo: f64 = o.iter().map(|a| (a - mo).powi(2)).sum();
+    let vs: f64 = s.iter().map(|b| (b - ms).powi(2)).sum();
+    let sse: f64 = o.iter().zip(&s).map(|(a, b)| (b - a).powi(2)).sum();
+    let range = o.iter().cloned().fold(f64::MIN, f64::max) - o.iter().cloned().fold(f64::MAX, f64::min);
+    let rmse = (sse / n).sqrt();
+    let expect = [
+        ("r", cov / (vo * vs).sqrt()),
+        ("mae", o.iter().zip(&s).map(|(a, b)| (b - a).abs()).sum::<f64>() / n),
+        ("rmse", rmse),
+        ("nse", 1.0 - sse / vo),
+        ("nrmse", rmse / range),
+    ];
+    assert_eq!(e["n"].as_u64().unwrap() as usize, o.len());
+    for (name, v) in expect {
+        let got = e[name].as_f64().unwrap();
+        assert!((got - v).abs() < 1e-6, "{name}: compare {got} vs independent {v}");
+    }
 }
