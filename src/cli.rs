@@ -98,6 +98,22 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Time a scene at several resolutions (each run a child process); writes bench.csv/bench.md.
+    Bench {
+        /// Scene to time.
+        #[arg(default_value = "scenes/bench_dam_break.ron")]
+        scene: PathBuf,
+        /// Particle spacings (m), comma-separated; default: the scene's own.
+        #[arg(long, value_delimiter = ',')]
+        dx: Vec<f64>,
+        /// Runs per resolution; the median wall time is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        #[arg(long = "end-time")]
+        end_time: Option<f64>,
+        #[arg(long, default_value = "runs/bench")]
+        out: PathBuf,
+    },
     /// Calibrate a plan's parameters with bounded Nelder–Mead.
     Tune {
         plan: PathBuf,
@@ -205,6 +221,11 @@ pub fn main() -> anyhow::Result<i32> {
             let shard = shard.as_deref().map(slidewave::sweep::parse_shard).transpose()?;
             let rep = slidewave::sweep::run_sweep(&plan, &out, jobs.max(1), shard, quiet)?;
             Ok(if rep.rows.iter().any(|r| r.status == "error") { 1 } else { 0 })
+        }
+        Cmd::Bench { scene, dx, repeat, end_time, out } => {
+            let dx = if dx.is_empty() { vec![load_scene(&scene, &[], None, None)?.scene.dx] } else { dx };
+            crate::bench::run(&crate::bench::BenchArgs { scene, dx, repeat, out, end_time })?;
+            Ok(0)
         }
         Cmd::Tune { plan, out, quiet } => {
             slidewave::sweep::tune(&plan, &out, quiet)?;

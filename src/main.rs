@@ -1,5 +1,6 @@
 //! The `slidewave` command: parses, calls the library, reports.
 
+mod bench;
 mod cli;
 
 fn main() {

@@ -78,6 +78,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     rec.sample(t, &b, true)?;
     summary.finish(&b, t, start.elapsed().as_secs_f64(), result.as_ref().err().map(|e| e.to_string()));
     summary.outputs = rec.outputs();
+    summary.peak_memory_mib = crate::output::summary::peak_memory_mib();
     summary.write(&opts.out_dir.join("summary.json"))?;
     if !opts.quiet {
         eprintln!(

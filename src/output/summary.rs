@@ -68,6 +68,16 @@ pub struct Summary {
     #[serde(rename = "final")]
     pub final_state: FinalState,
     pub outputs: Vec<String>,
+    /// Peak resident memory of the process (MiB), where the OS reports it (Linux).
+    pub peak_memory_mib: Option<f64>,
+}
+
+/// Peak resident set size of this process in MiB (VmHWM of /proc/self/status).
+pub fn peak_memory_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 impl Summary {
