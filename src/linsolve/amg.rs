@@ -31,7 +31,7 @@ use super::cg::inverse_diagonal;
 use super::coarsen::{aggregate, build_prolongator, galerkin, strength, ChunkRows};
 use super::csr::{CsrMatrix, ROW_CHUNK};
 use super::dense::DenseFactor;
-use super::ops::ensure_len;
+use super::ops::{ensure_len, par_nnz};
 use super::smooth;
 use super::{AmgParams, Smoother};
 use rayon::prelude::*;
@@ -88,6 +88,11 @@ impl AmgHierarchy {
     /// (rows, nnz) per level, finest first.
     pub fn level_sizes(&self) -> Vec<(usize, usize)> {
         (0..self.nlev).map(|l| (self.mats[l].dinv.len(), if l == 0 { 0 } else { self.mats[l].a.nnz() })).collect()
+    }
+
+    /// nnz of the prolongator below each level (diagnostics).
+    pub fn prolongator_nnz(&self) -> Vec<usize> {
+        (0..self.nlev.saturating_sub(1)).map(|l| self.mats[l].p.nnz()).collect()
     }
 
     pub fn num_levels(&self) -> usize {
@@ -206,15 +211,16 @@ impl Ctx<'_> {
 
 /// Gershgorin bound of ρ(D⁻¹A): maxᵢ Σⱼ |a_ij| / a_ii.
 pub(crate) fn gershgorin(a: &CsrMatrix, dinv: &[f64]) -> f64 {
-    (0..a.nrows)
-        .into_par_iter()
-        .with_min_len(ROW_CHUNK)
-        .map(|i| {
-            let s: f64 = a.values[a.row_ptr[i]..a.row_ptr[i + 1]].iter().map(|v| v.abs()).sum();
-            s * dinv[i]
-        })
-        .reduce(|| 0.0, f64::max)
-        .max(1e-300)
+    let row = |i: usize| {
+        let s: f64 = a.values[a.row_ptr[i]..a.row_ptr[i + 1]].iter().map(|v| v.abs()).sum();
+        s * dinv[i]
+    };
+    let m = if par_nnz(a.nnz()) {
+        (0..a.nrows).into_par_iter().with_min_len(ROW_CHUNK).map(row).reduce(|| 0.0, f64::max)
+    } else {
+        (0..a.nrows).map(row).fold(0.0, f64::max)
+    };
+    m.max(1e-300)
 }
 
 #[cfg(test)]

@@ -15,10 +15,9 @@
 //! if round-off has made the two drift apart, they restart from the true
 //! residual instead of declaring a convergence that did not happen.
 
-use super::csr::{CsrMatrix, ROW_CHUNK};
-use super::ops::{self, chunked_sum, ensure_len};
+use super::csr::CsrMatrix;
+use super::ops::{self, chunked_sum, ensure_len, for_chunks, par_len};
 use super::SolveError;
-use rayon::prelude::*;
 
 /// A preconditioner `z ≈ A⁻¹ r`. `&mut self` lets implementations use their
 /// own scratch buffers (the AMG V-cycle) without interior mutability.
@@ -50,7 +49,7 @@ impl Precond for JacobiPrecond<'_> {
 pub(crate) fn inverse_diagonal(a: &CsrMatrix, out: &mut Vec<f64>) {
     ensure_len(out, a.nrows);
     a.diagonal(out);
-    out.par_chunks_mut(ROW_CHUNK).for_each(|c| {
+    for_chunks(out, par_len(a.nrows), |_, c| {
         for d in c {
             *d = if *d > 0.0 && d.is_finite() { 1.0 / *d } else { 0.0 };
         }
@@ -244,8 +243,8 @@ pub(crate) fn bicgstab(
 
 /// `p = r + β (p − ω v)`.
 fn update_p(r: &[f64], beta: f64, omega: f64, v: &[f64], p: &mut [f64]) {
-    p.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, pc)| {
-        let s = c * ROW_CHUNK;
+    let par = par_len(p.len());
+    for_chunks(p, par, |s, pc| {
         for (k, pi) in pc.iter_mut().enumerate() {
             *pi = r[s + k] + beta * (*pi - omega * v[s + k]);
         }

@@ -5,7 +5,7 @@
 //! on the row index, so the hierarchy is identical for every thread count.
 
 use super::csr::{CsrMatrix, ROW_CHUNK};
-use super::ops::ensure_len;
+use super::ops::{ensure_len, par_len, par_nnz};
 use rayon::prelude::*;
 use std::cell::RefCell;
 
@@ -14,6 +14,10 @@ pub(crate) const ISOLATED: u32 = u32::MAX - 1;
 const PHASE2: u32 = 1 << 31;
 /// (|a_ij| / √(a_ii a_jj))² below which a row counts as decoupled.
 const WEAKEST_LINK2: f64 = 1e-12;
+/// Rows per task of the row builders (P, AP, PᵀAP): small enough that the
+/// coarse rows of a ~10k-row level still split over several threads. Row
+/// contents depend only on the row index, so this does not affect results.
+const BUILD_CHUNK: usize = 512;
 
 /// Row-chunked sparse rows produced in parallel, kept between set-ups.
 #[derive(Default, Debug, Clone)]
@@ -24,28 +28,53 @@ pub(crate) struct ChunkRows {
 }
 
 thread_local! {
-    /// Column → slot marker for sparse row accumulation; all entries are
+    /// Column → position marker for sparse row accumulation; all entries are
     /// `u32::MAX` between rows. Thread-local so it persists across set-ups.
     static MARK: RefCell<Vec<u32>> = const { RefCell::new(Vec::new()) };
 }
 
+/// Sparse accumulator for the row being built at the end of a chunk's
+/// `cols`/`vals` (marker positions are chunk-buffer positions, far below 2³²).
+pub(crate) struct RowAcc<'a> {
+    mark: &'a mut [u32],
+    cols: &'a mut Vec<u32>,
+    vals: &'a mut Vec<f64>,
+}
+
+impl RowAcc<'_> {
+    #[inline(always)]
+    fn add(&mut self, c: u32, v: f64) {
+        let m = &mut self.mark[c as usize];
+        if *m == u32::MAX {
+            *m = self.cols.len() as u32;
+            self.cols.push(c);
+            self.vals.push(v);
+        } else {
+            self.vals[*m as usize] += v;
+        }
+    }
+}
+
 /// Strength of connection `a_ij² ≥ θ² a_ii a_jj` (j ≠ i, both diagonals
 /// positive) for every stored entry, computed once in parallel and shared by
-/// aggregation and prolongator filtering. Also leaves diag(A) in `diag`.
+/// aggregation and prolongator filtering. `diag` is scratch (left holding 1/a_ii).
 pub(crate) fn strength(a: &CsrMatrix, theta2: f64, diag: &mut Vec<f64>, flags: &mut Vec<bool>) {
     let n = a.nrows;
     ensure_len(diag, n);
     diag.truncate(n);
     a.diagonal(diag);
+    // Keep 1/a_ii (0 for non-positive or non-finite diagonals): no division
+    // per entry below.
+    diag.iter_mut().for_each(|d| *d = if *d > 0.0 && d.is_finite() { 1.0 / *d } else { 0.0 });
     flags.clear();
     flags.resize(a.nnz(), false);
     let diag = &diag[..];
     // Chunk boundaries follow rows, so split the flag array by row_ptr.
-    fn rec(a: &CsrMatrix, diag: &[f64], theta2: f64, r0: usize, r1: usize, f: &mut [bool]) {
-        if r1 - r0 > ROW_CHUNK {
+    fn rec(a: &CsrMatrix, diag: &[f64], theta2: f64, r0: usize, r1: usize, f: &mut [bool], par: bool) {
+        if par && r1 - r0 > ROW_CHUNK {
             let mid = (r0 + r1) / 2;
             let (f0, f1) = f.split_at_mut(a.row_ptr[mid] - a.row_ptr[r0]);
-            rayon::join(|| rec(a, diag, theta2, r0, mid, f0), || rec(a, diag, theta2, mid, r1, f1));
+            rayon::join(|| rec(a, diag, theta2, r0, mid, f0, par), || rec(a, diag, theta2, mid, r1, f1, par));
             return;
         }
         let base = a.row_ptr[r0];
@@ -56,7 +85,7 @@ pub(crate) fn strength(a: &CsrMatrix, theta2: f64, diag: &mut Vec<f64>, flags: &
                 let j = a.col_idx[q] as usize;
                 let v = a.values[q];
                 let ok = j != i && diag[i] > 0.0 && diag[j] > 0.0;
-                let rel = if ok { v * v / (diag[i] * diag[j]) } else { 0.0 };
+                let rel = if ok { v * v * (diag[i] * diag[j]) } else { 0.0 };
                 let s = ok && rel >= theta2;
                 f[q - base] = s;
                 any |= s;
@@ -74,7 +103,7 @@ pub(crate) fn strength(a: &CsrMatrix, theta2: f64, diag: &mut Vec<f64>, flags: &
             }
         }
     }
-    rec(a, diag, theta2, 0, n, flags);
+    rec(a, diag, theta2, 0, n, flags, par_nnz(a.nnz()));
 }
 
 /// Greedy three-phase aggregation (Vaněk et al. 1996, §4). Writes the
@@ -147,43 +176,54 @@ pub(crate) fn aggregate(a: &CsrMatrix, flags: &[bool], agg: &mut Vec<u32>) -> us
         }
         nc += 1;
     }
-    agg.par_iter_mut().with_min_len(ROW_CHUNK).for_each(|c| {
+    for c in agg.iter_mut() {
         if *c != ISOLATED && *c & PHASE2 != 0 {
             *c &= !PHASE2;
         }
-    });
+    }
     nc as usize
 }
 
-/// Fills `bufs` with rows `f(i, mark, cols, vals)` built in parallel over fixed
-/// chunks (deterministic: each row depends only on its own index).
-fn build_rows<F>(nrows: usize, ncols: usize, bufs: &mut Vec<ChunkRows>, f: F)
+/// Fills `bufs` with rows `f(i, acc)` built over fixed chunks, in parallel
+/// when `par` (deterministic: each row depends only on its own index).
+fn build_rows<F>(nrows: usize, ncols: usize, par: bool, bufs: &mut Vec<ChunkRows>, f: F)
 where
-    F: Fn(usize, &mut [u32], &mut Vec<u32>, &mut Vec<f64>) + Sync,
+    F: Fn(usize, &mut RowAcc) + Sync,
 {
-    let nch = nrows.div_ceil(ROW_CHUNK);
+    let nch = nrows.div_ceil(BUILD_CHUNK);
     if bufs.len() < nch {
         bufs.resize_with(nch, ChunkRows::default);
     }
-    bufs[..nch].par_iter_mut().enumerate().for_each(|(c, b)| {
+    let chunk = |c: usize, b: &mut ChunkRows| {
         b.cols.clear();
         b.vals.clear();
         b.offs.clear();
         b.offs.push(0);
-        with_mark(ncols, |mark| {
-            for i in c * ROW_CHUNK..((c + 1) * ROW_CHUNK).min(nrows) {
+        MARK.with(|m| {
+            let mark = &mut *m.borrow_mut();
+            if mark.len() < ncols {
+                mark.resize(ncols, u32::MAX);
+            }
+            for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(nrows) {
                 let start = b.cols.len();
-                f(i, mark, &mut b.cols, &mut b.vals);
-                reset_mark(mark, &b.cols[start..]);
+                f(i, &mut RowAcc { mark, cols: &mut b.cols, vals: &mut b.vals });
+                for &col in &b.cols[start..] {
+                    mark[col as usize] = u32::MAX;
+                }
                 b.offs.push(b.cols.len());
             }
         });
-    });
+    };
+    if par {
+        bufs[..nch].par_iter_mut().enumerate().for_each(|(c, b)| chunk(c, b));
+    } else {
+        bufs[..nch].iter_mut().enumerate().for_each(|(c, b)| chunk(c, b));
+    }
 }
 
 /// Concatenates chunked rows into a CSR matrix (parallel copy).
 fn assemble(nrows: usize, bufs: &[ChunkRows], out: &mut CsrMatrix) {
-    let nch = nrows.div_ceil(ROW_CHUNK);
+    let nch = nrows.div_ceil(BUILD_CHUNK);
     let bufs = &bufs[..nch];
     out.nrows = nrows;
     out.row_ptr.clear();
@@ -196,9 +236,14 @@ fn assemble(nrows: usize, bufs: &[ChunkRows], out: &mut CsrMatrix) {
     out.col_idx.resize(base, 0);
     out.values.resize(base, 0.0);
     fn rec(bufs: &[ChunkRows], cols: &mut [u32], vals: &mut [f64]) {
-        if bufs.len() == 1 {
-            cols.copy_from_slice(&bufs[0].cols);
-            vals.copy_from_slice(&bufs[0].vals);
+        if bufs.len() == 1 || !par_len(cols.len()) {
+            let mut at = 0;
+            for b in bufs {
+                let e = at + b.cols.len();
+                cols[at..e].copy_from_slice(&b.cols);
+                vals[at..e].copy_from_slice(&b.vals);
+                at = e;
+            }
             return;
         }
         let mid = bufs.len() / 2;
@@ -209,38 +254,6 @@ fn assemble(nrows: usize, bufs: &[ChunkRows], out: &mut CsrMatrix) {
     }
     if !bufs.is_empty() {
         rec(bufs, &mut out.col_idx, &mut out.values);
-    }
-}
-
-/// Accumulates `(col, val)` into the row being built at `cols[start..]`,
-/// using the thread-local marker to find an existing slot in O(1).
-#[inline(always)]
-fn accumulate(mark: &mut [u32], cols: &mut Vec<u32>, vals: &mut Vec<f64>, c: u32, v: f64) {
-    let m = &mut mark[c as usize];
-    if *m == u32::MAX {
-        *m = cols.len() as u32;
-        cols.push(c);
-        vals.push(v);
-    } else {
-        vals[*m as usize] += v;
-    }
-}
-
-fn with_mark<R>(ncols: usize, f: impl FnOnce(&mut [u32]) -> R) -> R {
-    MARK.with(|m| {
-        let mut m = m.borrow_mut();
-        if m.len() < ncols {
-            m.resize(ncols, u32::MAX);
-        }
-        f(&mut m)
-    })
-}
-
-/// Row marker slots are chunk-buffer positions, so a chunk's buffers must
-/// stay below 2³² entries — true by a wide margin for ROW_CHUNK-row chunks.
-fn reset_mark(mark: &mut [u32], cols: &[u32]) {
-    for &c in cols {
-        mark[c as usize] = u32::MAX;
     }
 }
 
@@ -259,7 +272,7 @@ pub(crate) fn build_prolongator(
     bufs: &mut Vec<ChunkRows>,
     p: &mut CsrMatrix,
 ) {
-    build_rows(a.nrows, nc, bufs, |i, mark, cols, vals| {
+    build_rows(a.nrows, nc, par_nnz(a.nnz()), bufs, |i, acc| {
         let range = a.row_ptr[i]..a.row_ptr[i + 1];
         let strong = |q: usize| flags[q];
         let mut df = 0.0;
@@ -270,17 +283,17 @@ pub(crate) fn build_prolongator(
             }
         }
         if agg[i] < ISOLATED {
-            accumulate(mark, cols, vals, agg[i], 1.0);
+            acc.add(agg[i], 1.0);
         }
         if df > 0.0 && omega != 0.0 {
             let s = -omega / df;
             if agg[i] < ISOLATED {
-                accumulate(mark, cols, vals, agg[i], s * df);
+                acc.add(agg[i], s * df);
             }
             for q in range {
                 let c = agg[a.col_idx[q] as usize];
                 if c < ISOLATED && strong(q) {
-                    accumulate(mark, cols, vals, c, s * a.values[q]);
+                    acc.add(c, s * a.values[q]);
                 }
             }
         }
@@ -299,24 +312,25 @@ pub(crate) fn galerkin(
     ac: &mut CsrMatrix,
 ) {
     let nc = pt.nrows;
-    build_rows(a.nrows, nc, ap, |i, mark, cols, vals| {
+    let par = par_nnz(a.nnz());
+    build_rows(a.nrows, nc, par, ap, |i, acc| {
         for q in a.row_ptr[i]..a.row_ptr[i + 1] {
             let j = a.col_idx[q] as usize;
             let aij = a.values[q];
             for r in p.row_ptr[j]..p.row_ptr[j + 1] {
-                accumulate(mark, cols, vals, p.col_idx[r], aij * p.values[r]);
+                acc.add(p.col_idx[r], aij * p.values[r]);
             }
         }
     });
     let ap = &ap[..];
-    build_rows(nc, nc, ac_bufs, |ci, mark, cols, vals| {
+    build_rows(nc, nc, par, ac_bufs, |ci, acc| {
         for q in pt.row_ptr[ci]..pt.row_ptr[ci + 1] {
             let i = pt.col_idx[q] as usize;
             let w = pt.values[q];
-            let ch = &ap[i / ROW_CHUNK];
-            let k = i % ROW_CHUNK;
+            let ch = &ap[i / BUILD_CHUNK];
+            let k = i % BUILD_CHUNK;
             for s in ch.offs[k]..ch.offs[k + 1] {
-                accumulate(mark, cols, vals, ch.cols[s], w * ch.vals[s]);
+                acc.add(ch.cols[s], w * ch.vals[s]);
             }
         }
     });

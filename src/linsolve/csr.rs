@@ -5,6 +5,7 @@
 //! row chunks without any reduction: its result is bit-identical for every
 //! thread count.
 
+use super::ops::{for_chunks, par_nnz};
 use rayon::prelude::*;
 
 /// Rows per parallel task. Fixed (not derived from the thread count) so that
@@ -98,20 +99,14 @@ impl CsrMatrix {
     /// `y = A x`, parallel over fixed row chunks (deterministic).
     pub fn spmv(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.nrows);
-        assert_eq!(y.len(), self.nrows);
-        y.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, yc)| {
-            let r0 = c * ROW_CHUNK;
-            for (k, yi) in yc.iter_mut().enumerate() {
-                *yi = self.row_dot(r0 + k, x);
-            }
-        });
+        self.spmv_rect(x, y);
     }
 
     /// `r = b − A x` in one pass; returns ‖r‖₂² (chunk sums added in fixed order).
     pub fn residual(&self, b: &[f64], x: &[f64], r: &mut [f64]) -> f64 {
         let n = self.nrows;
         assert!(b.len() == n && x.len() == n && r.len() == n);
-        super::ops::chunked_sum(n, r, |start, rc| {
+        super::ops::chunked_sum_with(par_nnz(self.nnz()), n, r, |start, rc| {
             let mut s = 0.0;
             for (k, ri) in rc.iter_mut().enumerate() {
                 let i = start + k;
@@ -127,7 +122,7 @@ impl CsrMatrix {
     pub fn spmv_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
         let n = self.nrows;
         assert!(x.len() == n && y.len() == n);
-        super::ops::chunked_sum(n, y, |start, yc| {
+        super::ops::chunked_sum_with(par_nnz(self.nnz()), n, y, |start, yc| {
             let mut s = 0.0;
             for (k, yi) in yc.iter_mut().enumerate() {
                 let i = start + k;
@@ -143,8 +138,7 @@ impl CsrMatrix {
     /// the dimension is taken from `y`).
     pub(crate) fn spmv_add_rect(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(y.len(), self.nrows);
-        y.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, yc)| {
-            let r0 = c * ROW_CHUNK;
+        for_chunks(y, par_nnz(self.nnz()), |r0, yc| {
             for (k, yi) in yc.iter_mut().enumerate() {
                 *yi += self.row_dot(r0 + k, x);
             }
@@ -154,8 +148,7 @@ impl CsrMatrix {
     /// `y = A x` for a rectangular matrix (restriction `b_c = Pᵀ r`).
     pub(crate) fn spmv_rect(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(y.len(), self.nrows);
-        y.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, yc)| {
-            let r0 = c * ROW_CHUNK;
+        for_chunks(y, par_nnz(self.nnz()), |r0, yc| {
             for (k, yi) in yc.iter_mut().enumerate() {
                 *yi = self.row_dot(r0 + k, x);
             }
@@ -167,25 +160,34 @@ impl CsrMatrix {
         let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
         let cols = &self.col_idx[s..e];
         let vals = &self.values[s..e];
-        let mut acc = 0.0;
-        for (c, v) in cols.iter().zip(vals) {
-            acc += v * x[*c as usize];
+        // Four independent accumulators: a PPE row (~20 entries) would
+        // otherwise be one long dependent chain of adds (latency bound).
+        let mut acc = [0.0f64; 4];
+        let (c4, v4) = (cols.chunks_exact(4), vals.chunks_exact(4));
+        let (cr, vr) = (c4.remainder(), v4.remainder());
+        for (c, v) in c4.zip(v4) {
+            acc[0] += v[0] * x[c[0] as usize];
+            acc[1] += v[1] * x[c[1] as usize];
+            acc[2] += v[2] * x[c[2] as usize];
+            acc[3] += v[3] * x[c[3] as usize];
         }
-        acc
+        for (c, v) in cr.iter().zip(vr) {
+            acc[0] += v * x[*c as usize];
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
     }
 
     /// Diagonal entries (0 where a row stores none; duplicates are summed).
     pub fn diagonal(&self, out: &mut [f64]) {
         assert_eq!(out.len(), self.nrows);
-        out.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, oc)| {
-            let r0 = c * ROW_CHUNK;
+        for_chunks(out, par_nnz(self.nnz()), |r0, oc| {
             for (k, o) in oc.iter_mut().enumerate() {
                 let i = r0 + k;
+                let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
                 let mut d = 0.0;
-                for p in self.row_ptr[i]..self.row_ptr[i + 1] {
-                    if self.col_idx[p] as usize == i {
-                        d += self.values[p];
-                    }
+                // Branch-free: the diagonal's position in the row is irregular.
+                for (c, v) in self.col_idx[s..e].iter().zip(&self.values[s..e]) {
+                    d += if *c as usize == i { *v } else { 0.0 };
                 }
                 *o = d;
             }
@@ -210,7 +212,7 @@ impl CsrMatrix {
     /// True when |a_ij − a_ji| ≤ tol · max(|a_ij|, |a_ji|, tiny) for every
     /// stored entry, i.e. `tol` is relative. O(nnz log(row length)).
     pub fn is_symmetric(&self, tol: f64) -> bool {
-        (0..self.nrows).into_par_iter().with_min_len(ROW_CHUNK).all(|i| {
+        let row_ok = |i: usize| {
             (self.row_ptr[i]..self.row_ptr[i + 1]).all(|p| {
                 let j = self.col_idx[p] as usize;
                 if j == i {
@@ -220,7 +222,12 @@ impl CsrMatrix {
                 let aji = self.get(j, i);
                 (aij - aji).abs() <= tol * aij.abs().max(aji.abs()).max(f64::MIN_POSITIVE)
             })
-        })
+        };
+        if par_nnz(self.nnz()) {
+            (0..self.nrows).into_par_iter().with_min_len(ROW_CHUNK).all(row_ok)
+        } else {
+            (0..self.nrows).all(row_ok)
+        }
     }
 
     /// Dense row-major copy (tests and the coarsest AMG level).

@@ -81,10 +81,7 @@ impl DenseFactor {
         self.rank_deficiency = 0;
         for k in 0..n {
             let orig = f[k * n + k];
-            let mut d = orig;
-            for j in 0..k {
-                d -= f[k * n + j] * f[k * n + j];
-            }
+            let d = orig - dot4(&f[k * n..k * n + k], &f[k * n..k * n + k]);
             let scale = orig.abs().max(f64::MIN_POSITIVE);
             if d <= PIVOT_REL_TOL * scale {
                 if d < -1e-8 * scale {
@@ -100,12 +97,11 @@ impl DenseFactor {
             }
             let lkk = d.sqrt();
             f[k * n + k] = lkk;
-            for i in (k + 1)..n {
-                let mut s = f[i * n + k];
-                for j in 0..k {
-                    s -= f[i * n + j] * f[k * n + j];
-                }
-                f[i * n + k] = s / lkk;
+            let (head, tail) = f.split_at_mut((k + 1) * n);
+            let lk = &head[k * n..k * n + k];
+            for row in tail.chunks_exact_mut(n) {
+                let s = row[k] - dot4(&row[..k], lk);
+                row[k] = s / lkk;
             }
         }
         true
@@ -163,10 +159,7 @@ impl DenseFactor {
                         x[i] = 0.0;
                         continue;
                     }
-                    let mut s = b[i];
-                    for j in 0..i {
-                        s -= f[i * n + j] * x[j];
-                    }
+                    let s = b[i] - dot4(&f[i * n..i * n + i], &x[..i]);
                     x[i] = s / f[i * n + i];
                 }
                 for i in (0..n).rev() {
@@ -203,6 +196,26 @@ impl DenseFactor {
             }
         }
     }
+}
+
+/// Dot product with four independent accumulators (the factor/solve loops
+/// are otherwise latency bound on one dependent chain of adds).
+#[inline]
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ar, br) = (a4.remainder(), b4.remainder());
+    for (x, y) in a4.zip(b4) {
+        s[0] += x[0] * y[0];
+        s[1] += x[1] * y[1];
+        s[2] += x[2] * y[2];
+        s[3] += x[3] * y[3];
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for (x, y) in ar.iter().zip(br) {
+        t += x * y;
+    }
+    t
 }
 
 /// Exact dense solve of `A x = b` by LU with partial pivoting. Returns `None`

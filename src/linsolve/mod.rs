@@ -23,6 +23,8 @@
 //! a fixed order, so results are bit-identical for any thread count.
 
 pub mod amg;
+#[cfg(test)]
+mod bench;
 pub mod cg;
 mod coarsen;
 pub mod csr;
@@ -188,6 +190,22 @@ impl PressureSolver {
     /// The preconditioner is rebuilt on every call (the matrix changes every
     /// time step).
     pub fn solve(&mut self, a: &CsrMatrix, b: &[f64], x: &mut [f64], p: &SolveParams) -> Result<SolveInfo, SolveError> {
+        // A solve issues hundreds of small fork-joins; entered from outside
+        // the pool, each would be a cross-thread hand-off with wake-ups.
+        // Enter the pool once instead (when there is parallel work at all).
+        if rayon::current_thread_index().is_none() && ops::par_nnz(a.nnz()) {
+            return rayon::scope(|_| self.solve_in_pool(a, b, x, p));
+        }
+        self.solve_in_pool(a, b, x, p)
+    }
+
+    fn solve_in_pool(
+        &mut self,
+        a: &CsrMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        p: &SolveParams,
+    ) -> Result<SolveInfo, SolveError> {
         let n = a.nrows;
         if !a.is_well_formed() || b.len() != n || x.len() != n {
             return Err(SolveError::DimensionMismatch {

@@ -79,8 +79,8 @@ pub(crate) fn smooth(
                 a.residual(b, x, r);
                 let rho_new = 1.0 / (2.0 * sigma - rho);
                 let (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
-                d.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, dc)| {
-                    let s = c * ROW_CHUNK;
+                let par = ops::par_len(dinv.len());
+                ops::for_chunks(d, par, |s, dc| {
                     for (k, di) in dc.iter_mut().enumerate() {
                         *di = c1 * *di + c2 * dinv[s + k] * r[s + k];
                     }
@@ -102,8 +102,8 @@ pub(crate) fn smooth(
 
 /// `x = ω D⁻¹ b`.
 fn scaled(omega: f64, dinv: &[f64], b: &[f64], x: &mut [f64]) {
-    x.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, xc)| {
-        let s = c * ROW_CHUNK;
+    let par = ops::par_len(dinv.len());
+    ops::for_chunks(x, par, |s, xc| {
         for (k, xi) in xc.iter_mut().enumerate() {
             *xi = omega * dinv[s + k] * b[s + k];
         }
@@ -112,8 +112,8 @@ fn scaled(omega: f64, dinv: &[f64], b: &[f64], x: &mut [f64]) {
 
 /// `x += ω D⁻¹ r`.
 fn add_scaled(omega: f64, dinv: &[f64], r: &[f64], x: &mut [f64]) {
-    x.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, xc)| {
-        let s = c * ROW_CHUNK;
+    let par = ops::par_len(dinv.len());
+    ops::for_chunks(x, par, |s, xc| {
         for (k, xi) in xc.iter_mut().enumerate() {
             *xi += omega * dinv[s + k] * r[s + k];
         }
@@ -125,7 +125,7 @@ fn add_scaled(omega: f64, dinv: &[f64], r: &[f64], x: &mut [f64]) {
 fn hybrid_gs(a: &CsrMatrix, dinv: &[f64], b: &[f64], x: &mut [f64], old: &mut [f64], reverse: bool) {
     ops::copy(x, old);
     let old = &*old;
-    x.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, xc)| {
+    let body = |c: usize, xc: &mut [f64]| {
         let s = c * ROW_CHUNK;
         let e = s + xc.len();
         let mut row = |k: usize| {
@@ -149,5 +149,12 @@ fn hybrid_gs(a: &CsrMatrix, dinv: &[f64], b: &[f64], x: &mut [f64], old: &mut [f
         } else {
             (0..e - s).for_each(&mut row);
         }
-    });
+    };
+    // The chunks are part of the method (Jacobi coupling between them), so
+    // they stay fixed; only the schedule depends on the size.
+    if ops::par_nnz(a.nnz()) {
+        x.par_chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, xc)| body(c, xc));
+    } else {
+        x.chunks_mut(ROW_CHUNK).enumerate().for_each(|(c, xc)| body(c, xc));
+    }
 }
