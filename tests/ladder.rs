@@ -216,7 +216,8 @@ fn check_compare_cli_against_independent(run_dir: &std::path::Path, data: &std::
         .output()
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_dir.join("compare.json")).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("compare.json")).unwrap()).unwrap();
     let e = &json[0];
     let rows = |p: &std::path::Path| -> Vec<Vec<f64>> {
         std::fs::read_to_string(p)
@@ -257,4 +258,18 @@ fn check_compare_cli_against_independent(run_dir: &std::path::Path, data: &std::
         let got = e[name].as_f64().unwrap();
         assert!((got - v).abs() < 1e-6, "{name}: compare {got} vs independent {v}");
     }
+}
+
+/// Regression: where the fluid lattice leaves a gap of one dx at a wall (the tank is not a
+/// whole number of dx wide), the corner of free surface and wall must not climb the wall.
+/// A stricter surface test once made it climb 0.5 m in 2 s at 2 m/s.
+#[test]
+fn still_water_with_wall_gap_does_not_climb() {
+    let text = "Scene(name: \"sw_gap\", dx: 0.02, end_time: 2.0,
+        regions: [Rectangle(min: (0.0, 0.0), max: (1.03, 1.0))],
+        solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.5), (0.0, 0.0), (1.03, 0.0), (1.03, 1.5)]))])";
+    let loaded = scene_text("sw_gap", text);
+    let out = run(&loaded, "sw_gap");
+    let vmax = summary(&out)["final"]["max_speed"].as_f64().unwrap();
+    assert!(vmax < 0.1, "max speed {vmax} m/s");
 }

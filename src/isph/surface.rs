@@ -8,9 +8,6 @@ use rayon::prelude::*;
 /// Fewer neighbours than this (self included) and a particle is a ballistic droplet.
 const ISOLATED_BELOW: usize = 5;
 
-/// Below `div_r_threshold − SURE_BELOW`, ∇·r alone decides that a particle is on the surface.
-const SURE_BELOW: f64 = 0.5;
-
 impl Solver {
     /// Flags the free surface and computes, per fluid particle,
     /// - ∇·r_i = −Σ_j V_j r_ij·∇W_ij (≈ 2 inside the fluid in 2D, smaller near the surface;
@@ -62,23 +59,23 @@ impl Solver {
                     SurfaceFlag::Isolated
                 } else if match density {
                     Some((rho, beta_rho0)) => rho[i] < beta_rho0,
-                    None => use_divr && d < threshold - SURE_BELOW,
+                    None => use_divr && d < threshold,
                 } {
                     SurfaceFlag::Surface
                 } else {
                     SurfaceFlag::Interior
                 };
             });
-        // ∇·r alone is not enough: it misses surface particles whose support is filled by
-        // boundary particles (where the surface meets a wall), and it flags interior particles
-        // next to a transient void (at the stagnation points of a Taylor–Green vortex, up to
-        // 144 of 1600). Only ∇·r < threshold − 0.5 is taken as surface outright; the doubtful
-        // band up to threshold + 0.35 goes to Marrone et al. (2010)'s umbrella test: with
-        // n = −∇C/|∇C| and T = r_i + h n, the particle is on the surface if no neighbour lies
-        // in the cone-shaped region around T that its support would fill inside the fluid.
+        // ∇·r alone misses surface particles whose support is filled by boundary particles
+        // (where the surface meets a wall). For the band just above the threshold, Marrone et
+        // al. (2010)'s umbrella test: with n = −∇C/|∇C| and T = r_i + h n, the particle is on
+        // the surface if no neighbour (fluid or wall) lies in the cone-shaped region around T
+        // that its support would fill inside the fluid. Known limit: ∇·r < 1.5 also flags
+        // interior particles next to transient voids (Taylor–Green stagnation points, up to
+        // 144 of 1600); making that test stricter, or letting only fluid fill the umbrella,
+        // set off a wall-climbing instability where a free surface meets a wall with a gap.
         if use_divr {
             let h = self.cfg.kernel.h;
-            let nf = parts.nf;
             let r_band = threshold + 0.35;
             let gc = &ws.grad_c;
             let divr = &ws.div_r;
@@ -92,12 +89,10 @@ impl Solver {
                 }
                 let n = [-gc[i][0] / l, -gc[i][1] / l];
                 let tgt = [h * n[0], h * n[1]];
-                // Only fluid fills the umbrella: a wall standing above the free surface does not
-                // make a surface particle next to it interior.
                 let occupied = nl.of(i).iter().any(|p| {
                     let d = [-p.rx, -p.ry]; // r_j − r_i
                     let r = p.r2().sqrt();
-                    if r == 0.0 || p.j as usize >= nf {
+                    if r == 0.0 {
                         return false;
                     }
                     let dt = [d[0] - tgt[0], d[1] - tgt[1]];
