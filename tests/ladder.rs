@@ -153,8 +153,8 @@ fn taylor_green_converges() {
     assert!(e40.abs() < e20.abs(), "error must fall with resolution: {e20} → {e40}");
 }
 
-/// The ladder's target: amplitude within 5 % at 40 per side. Currently FAILS (+11.6 %; +7.4 %
-/// at 80 per side): the scheme dissipates too little on this flow. Kept, ignored, so the gap
+/// The ladder's target: amplitude within 5 % at 40 per side with the density-invariance term
+/// off. Currently FAILS (+7.0 %; −4.5 % at 80 per side; −3.9 % at 40 with the default term on). Kept, ignored, so the gap
 /// stays visible: `cargo test --release --test ladder -- --ignored`.
 #[test]
 #[ignore]
