@@ -159,7 +159,7 @@ pub fn main() -> anyhow::Result<i32> {
             let b = sim::build(&loaded).with_context(|| format!("building {}", s.scene.display()))?;
             let sc = &loaded.scene;
             println!(
-                "{}: ok · scheme {:?} · dx {} m · h {} m · {} fluid, {} wall, {} body particles · end time {} s",
+                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid, {} wall, {} body particles · end time {} s",
                 s.scene.display(),
                 sc.scheme,
                 sc.dx,
