@@ -185,7 +185,7 @@ impl Solver {
         ws.rhs_u.clear();
         ws.rhs_u.extend(ws.scratch2[..n].iter().map(|t| t[0]));
         if let Some(dir) = &self.dump_ppe {
-            if self.steps % 50 == 0 {
+            if self.steps.is_multiple_of(50) {
                 let _ = dump_system(&dir.join(format!("ppe_{:06}.txt", self.steps)), &self.matrix, &ws.rhs_u, &ws.x);
             }
         }

@@ -113,7 +113,7 @@ impl Solver {
     /// search's cell order, so that a particle's neighbours sit close to it in memory.
     fn reorder_fluid(&mut self, parts: &mut Particles) {
         const REORDER_EVERY: usize = 25;
-        if self.steps % REORDER_EVERY != 0 || !self.nl.fluid_cell_order(parts.nf, &mut self.ws.perm) {
+        if !self.steps.is_multiple_of(REORDER_EVERY) || !self.nl.fluid_cell_order(parts.nf, &mut self.ws.perm) {
             return;
         }
         let ws = &mut self.ws;
