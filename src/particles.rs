@@ -69,7 +69,7 @@ impl Particles {
         self.flag.iter().filter(|&&x| x == f).count()
     }
 
-    /// Reorders the fluid particles by `perm` (new index k takes old index perm[k]), to keep
+    /// Reorders the fluid particles by `perm` (new index k takes old index `perm[k]`), to keep
     /// neighbours close in memory.
     pub fn permute_fluid(
         &mut self,

@@ -12,11 +12,11 @@
 //! - [`run_sweep`]: every case in `out/case_0003/`, `out/sweep.csv`, ranking, `out/plots/`;
 //!   restartable (finished cases are kept) and shardable (`--shard K/N`).
 //! - [`collect`]: merges shard folders into one table.
-//! - [`tune`]: bounded Nelder–Mead (Nelder & Mead 1965; coefficients of Lagarias et al.
+//! - [`tune()`]: bounded Nelder–Mead (Nelder & Mead 1965; coefficients of Lagarias et al.
 //!   1998), every evaluation in `out/eval_0007/`, `out/tune.csv`, `out/best.json`.
 //!
 //! Layout: [`plan`] (file types, validation, case lists; [`params`]: grids, samples) → [`objective`] (scoring) →
-//! [`table`] (CSV, ranking, plots) → [`run`] (sweep, collect) and [`tune`] (on
+//! [`table`] (CSV, ranking, plots) → [`run`] (sweep, collect) and [`tune()`] (on
 //! [`nelder_mead`]).
 
 pub mod nelder_mead;
