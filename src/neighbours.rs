@@ -51,6 +51,8 @@ pub struct NeighbourList {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
+    /// Positions in `sorted` order.
+    spos: Vec<[f64; 2]>,
     cursor: Vec<u32>,
     grid: Grid,
 }
@@ -90,6 +92,11 @@ impl NeighbourList {
         out.clear();
         out.extend(self.sorted.iter().copied().filter(|&i| (i as usize) < nf));
         out.len() == nf
+    }
+
+    /// Number of particles the list was built for (0 before the first build).
+    pub fn queries(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
     }
 
     /// Neighbours of fluid particle `i`.
@@ -135,27 +142,40 @@ impl NeighbourList {
             *k += 1;
         }
 
+        // Positions in cell order: the three cells of a row of the 3×3 block are contiguous
+        // there, so a query reads three runs of memory instead of nine scattered lookups. The
+        // visiting order (row by row, cell by cell, by index inside a cell) is unchanged.
+        self.spos.resize(n, [0.0; 2]);
+        self.spos.par_iter_mut().zip(self.sorted.par_iter()).for_each(|(q, &j)| *q = pos[j as usize]);
         let s2 = support * support;
-        let (cell_start, sorted) = (&self.cell_start, &self.sorted);
+        let (cell_start, sorted, spos) = (&self.cell_start, &self.sorted, &self.spos);
         let visit = |i: usize, f: &mut dyn FnMut(usize, f64, f64, f64)| {
             let p = pos[i];
             let (cx, cy) = g.coords(&p);
+            let run = |c0: usize, c1: usize, f: &mut dyn FnMut(usize, f64, f64, f64)| {
+                let (k0, k1) = (cell_start[c0] as usize, cell_start[c1 + 1] as usize);
+                for (&j, q) in sorted[k0..k1].iter().zip(&spos[k0..k1]) {
+                    let rx = min_image(p[0] - q[0], px);
+                    let ry = min_image(p[1] - q[1], py);
+                    let r2 = rx * rx + ry * ry;
+                    if r2 < s2 {
+                        f(j as usize, rx, ry, r2);
+                    }
+                }
+            };
             for dy in -1i64..=1 {
                 let Some(yy) = g.neighbour_index(cy as i64 + dy, g.ny, g.wrap_y) else {
                     continue;
                 };
-                for dx in -1i64..=1 {
-                    let Some(xx) = g.neighbour_index(cx as i64 + dx, g.nx, g.wrap_x) else {
-                        continue;
-                    };
-                    let c = yy * g.nx + xx;
-                    for &j in &sorted[cell_start[c] as usize..cell_start[c + 1] as usize] {
-                        let q = pos[j as usize];
-                        let rx = min_image(p[0] - q[0], px);
-                        let ry = min_image(p[1] - q[1], py);
-                        let r2 = rx * rx + ry * ry;
-                        if r2 < s2 {
-                            f(j as usize, rx, ry, r2);
+                let row = yy * g.nx;
+                let (lo, hi) = (cx as i64 - 1, cx as i64 + 1);
+                if !g.wrap_x || (lo >= 0 && hi < g.nx as i64) {
+                    let (lo, hi) = (lo.max(0) as usize, (hi as usize).min(g.nx - 1));
+                    run(row + lo, row + hi, f);
+                } else {
+                    for dx in -1i64..=1 {
+                        if let Some(xx) = g.neighbour_index(cx as i64 + dx, g.nx, true) {
+                            run(row + xx, row + xx, f);
                         }
                     }
                 }

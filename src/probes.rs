@@ -3,6 +3,7 @@
 
 use crate::kernel::Kernel;
 use crate::particles::{Particles, SurfaceFlag};
+use crate::scene::FrontProbe;
 
 /// Kernel-interpolated fluid fraction φ(x) = Σ_f V_f W(x − x_f) over fluid particles: ≈ 1
 /// inside the fluid, ≈ ½ on its surface, 0 outside the support of every particle.
@@ -65,27 +66,38 @@ pub fn surface_height(parts: &Particles, k: &Kernel, x: f64, scratch: &mut Vec<u
 
 /// Dam-break front: the largest distance from the back wall reached by the fluid body
 /// connected to it, plus half a particle spacing (a particle stands for a cell of width dx).
-/// Connected means no gap wider than 2h in the sorted x positions of fluid particles.
 /// Returns (front, column height at the back wall), both measured from the wall and bed.
+///
+/// Connected means no gap wider than 2h in the sorted x positions of fluid particles, or,
+/// where `wets` is given, wetting a solid: a fluid particle with a boundary particle within
+/// 2h ahead of the connected body still belongs to the front. The tip of a dry-bed surge is
+/// a film that thins to nothing (Ritter's depth (2c0 − x/t)²/9g); once it is thinner than
+/// about dx/3 a Lagrangian discretisation can only show it as bed particles more than 2h
+/// apart, moving with the flow (at Ritter's 2·sqrt(gH) in the paper's case), not as spray.
+/// Fluid in the air ahead of the body (spray, droplets) touches no solid and is left out.
 pub fn front_and_column(
     parts: &Particles,
     dx: f64,
     h: f64,
-    wall_x: f64,
-    bed_y: f64,
-    positive: bool,
-    scratch: &mut Vec<f64>,
+    probe: &FrontProbe,
+    wets: Option<&dyn Fn(usize) -> bool>,
+    scratch: &mut Vec<(f64, u32)>,
 ) -> (f64, f64) {
-    let sign = if positive { 1.0 } else { -1.0 };
+    let (wall_x, bed_y) = (probe.wall_x, probe.bed_y);
+    let sign = if probe.positive { 1.0 } else { -1.0 };
     scratch.clear();
-    scratch.extend(parts.pos[..parts.nf].iter().map(|p| sign * (p[0] - wall_x)));
-    scratch.sort_by(|a, b| a.total_cmp(b));
-    let mut front = scratch.first().copied().unwrap_or(0.0);
-    for w in scratch.windows(2) {
-        if w[1] - w[0] > 2.0 * h {
-            break;
+    scratch.extend(parts.pos[..parts.nf].iter().enumerate().map(|(i, p)| (sign * (p[0] - wall_x), i as u32)));
+    scratch.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut front = scratch.first().map(|s| s.0).unwrap_or(0.0);
+    let mut k = 1;
+    while k < scratch.len() && scratch[k].0 - scratch[k - 1].0 <= 2.0 * h {
+        front = scratch[k].0;
+        k += 1;
+    }
+    if let Some(wets) = wets {
+        if let Some(s) = scratch[k.min(scratch.len())..].iter().rev().find(|s| wets(s.1 as usize)) {
+            front = front.max(s.0);
         }
-        front = w[1];
     }
     let column = parts.pos[..parts.nf]
         .iter()
@@ -176,7 +188,36 @@ mod tests {
         let dx = 0.01;
         let parts = column(dx, 0.2, 0.4);
         let mut s = vec![];
-        let (f, c) = front_and_column(&parts, dx, 1.3 * dx, 0.0, 0.0, true, &mut s);
+        let (f, c) = front_and_column(&parts, dx, 1.3 * dx, &FrontProbe::default(), None, &mut s);
         assert!((f - 0.2).abs() < 1e-9 && (c - 0.4).abs() < 1e-9, "{f} {c}");
+    }
+
+    /// A column with a sparse bed film ahead of it (particles 5h apart on the bed) and a
+    /// droplet in the air further on: the film belongs to the front when wetting counts,
+    /// the droplet never does.
+    #[test]
+    fn bed_film_counts_and_spray_does_not() {
+        let dx = 0.01;
+        let h = 1.3 * dx;
+        let mut parts = column(dx, 0.2, 0.4);
+        let film: Vec<[f64; 2]> = (1..=4).map(|k| [0.2 + k as f64 * 5.0 * h, 0.5 * dx]).collect();
+        let tip = film[3][0];
+        for p in film.iter().chain(std::iter::once(&[tip + 0.3, 0.2])) {
+            parts.pos.push(*p);
+            parts.vel.push([0.0; 2]);
+            parts.p.push(0.0);
+            parts.rho.push(1000.0);
+            parts.flag.push(SurfaceFlag::Interior);
+            parts.acc.push([0.0; 2]);
+        }
+        parts.nf = parts.pos.len();
+        // "Wets a solid": within 2h of the bed y = 0.
+        let pos = parts.pos.clone();
+        let wets = move |i: usize| pos[i][1] < 2.0 * h;
+        let mut s = vec![];
+        let (f, _) = front_and_column(&parts, dx, h, &FrontProbe::default(), Some(&wets), &mut s);
+        assert!((f - (tip + 0.5 * dx)).abs() < 1e-9, "front {f}, film tip {tip}");
+        let (f, _) = front_and_column(&parts, dx, h, &FrontProbe::default(), None, &mut s);
+        assert!((f - 0.2).abs() < 1e-9, "without wetting the front stops at the first gap: {f}");
     }
 }

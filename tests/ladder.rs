@@ -190,6 +190,26 @@ fn dam_break_martin_moyce_front() {
     assert!(ch.stats.r > 0.95, "column r {}", ch.stats.r);
 }
 
+/// The source paper's dam break (2 m × 0.1 m column, 1 % bed, its own dx = 0.005 m) against
+/// Ritter's front x_f − L = 2·sqrt(gH)·t, in the paper's form T = t·sqrt(g/H), Z = x/H: the
+/// issue's floor is r ≥ 0.999. The table is the closed form, computed into data/.
+#[test]
+fn dam_break_paper_front_follows_ritter() {
+    let loaded = scene("dam_break_paper.ron", &[], None, None);
+    let out = run(&loaded, "paper_ritter");
+    let obs = read_series(&root().join("data/ritter_front_L2_H0.1.csv"), Some("T"), "Z").unwrap();
+    let sim = read_series(&out.join("front.csv"), Some("t"), "front").unwrap();
+    let opts =
+        CompareOptions { time_scale: (9.81f64 / 0.1).sqrt(), value_scale: 10.0, time_shift: 0.0, fit_lag: false };
+    let c = compare(&obs, &sim, &opts).unwrap();
+    eprintln!(
+        "paper case vs Ritter: n {} r {:.5} MAE {:.3} RMSE {:.3} NSE {:.4} NRMSE {:.4}",
+        c.stats.n, c.stats.r, c.stats.mae, c.stats.rmse, c.stats.nse, c.stats.nrmse
+    );
+    assert!(c.stats.n >= 25, "{} samples", c.stats.n);
+    assert!(c.stats.r >= 0.999, "r {}", c.stats.r);
+}
+
 /// The paper's literal scheme runs the still-water scene to the end or stops with a diagnosis;
 /// either way it does not panic and keeps its files.
 #[test]

@@ -11,6 +11,12 @@ impl Solver {
     /// with ∇·u*_i = Σ_j V_j (u*_j − u*_i)·∇W_ij (walls move with their body velocity), the
     /// optional density-invariance term of Hu & Adams (2007) / Khayyer et al., and the walls'
     /// Neumann term (see `pressure`).
+    ///
+    /// The density term needs an interior fluid neighbour. A particle whose fluid neighbours
+    /// are all Dirichlet sits in a film one or two particles thick, and its deficit is the
+    /// film's thinness, not a compression error: fed in, it pulled such particles (in a
+    /// run-up film, or on a dam-break bed) with a force ∝ 1/dt², the force limit cut dt, the
+    /// force grew again, and the run blew up at dt ≈ 6e-5 s with P ≈ −9 MPa.
     pub(crate) fn ppe_source_modified(&mut self, parts: &Particles, dt: f64) {
         let nf = parts.nf;
         let v = parts.volume();
@@ -18,20 +24,27 @@ impl Solver {
         let rho0 = parts.rho0;
         let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
         let alpha = self.cfg.modified.density_invariance;
+        let films = self.cfg.modified.density_invariance_in_films;
         let nl = &self.nl;
         let us = &self.ws.u_star;
-        let (vel, wacc) = (&parts.vel, &parts.wall_acc);
+        let (vel, wacc, flag) = (&parts.vel, &parts.wall_acc, &parts.flag);
         let mut rhs = std::mem::take(&mut self.ws.rhs);
         let this = &*self;
         rhs.par_iter_mut().enumerate().for_each(|(i, b)| {
             let ui = us[i];
-            let (mut div, mut rho_sum, mut wall) = (0.0, 0.0, 0.0);
+            let (mut a, mut rho_sum, mut wall, mut interior) = ([0.0; 4], 0.0, 0.0, false);
             for p in nl.of(i) {
                 let j = p.j as usize;
+                interior |= j < nf && j != i && flag[j] == SurfaceFlag::Interior;
                 let g = p.grad();
                 rho_sum += m * p.w;
                 let uj = if j < nf { us[j] } else { vel[j] };
-                div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
+                let du = [uj[0] - ui[0], uj[1] - ui[1]];
+                // a[2c + b] = Σ V (u_j − u_i)_b ∂W/∂x_c.
+                a[0] += v * du[0] * g[0];
+                a[1] += v * du[1] * g[0];
+                a[2] += v * du[0] * g[1];
+                a[3] += v * du[1] * g[1];
                 if j >= nf {
                     let acc = this.wall_offset_acc(wacc[j - nf]);
                     let aiw = -2.0 * v / rho0 * (p.r2() * p.fg) / (p.r2() + eta2);
@@ -39,8 +52,9 @@ impl Solver {
                     wall -= aiw * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
                 }
             }
+            let div = a[0] + a[3];
             *b = -div / dt + wall;
-            if alpha != 0.0 {
+            if alpha != 0.0 && (interior || films) {
                 *b -= alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
             }
         });

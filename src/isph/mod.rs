@@ -151,6 +151,8 @@ pub(crate) struct Workspace {
     pub grad_c: Vec<[f64; 2]>,
     pub normal: Vec<[f64; 2]>,
     pub near_surface: Vec<bool>,
+    /// Kernel sum C_i = Σ_j V_j W_ij (walls included).
+    pub conc: Vec<f64>,
     pub mu: Vec<f64>,
     pub rhs: Vec<f64>,
     /// Right-hand side gathered onto the unknowns.
@@ -158,6 +160,14 @@ pub(crate) struct Workspace {
     pub x: Vec<f64>,
     /// Unknown index of each fluid particle, u32::MAX for Dirichlet ones.
     pub unknown: Vec<u32>,
+    /// `unknown` of the previous step, and per unknown its index then (u32::MAX if new).
+    pub unknown_prev: Vec<u32>,
+    pub old_of_new: Vec<u32>,
+    /// The fluid was renumbered this step (unknowns cannot be matched with the last step's).
+    pub reordered: bool,
+    /// Steps the AMG hierarchy has been kept, and the iterations right after its build.
+    pub amg_age: usize,
+    pub amg_base_iterations: usize,
     pub unknown_of: Vec<u32>,
     pub row_len: Vec<usize>,
     pub acc: Vec<[f64; 2]>,

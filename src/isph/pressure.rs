@@ -38,6 +38,7 @@ impl Solver {
     /// the paper's scheme) P_s = 0. Isolated particles are 0.
     pub(crate) fn surface_pressure(&mut self, parts: &mut Particles) {
         let on = self.cfg.scheme == Scheme::Modified && self.cfg.modified.surface_offset;
+        let with_acc = self.cfg.modified.surface_offset_acceleration;
         let half = 0.5 * self.cfg.dx;
         let (g, rho0) = (self.cfg.gravity, parts.rho0);
         let gc = &self.ws.grad_c;
@@ -50,7 +51,8 @@ impl Solver {
                 let l = (gc[i][0] * gc[i][0] + gc[i][1] * gc[i][1]).sqrt();
                 if on && l > 0.0 {
                     let n = [-gc[i][0] / l, -gc[i][1] / l];
-                    let ga = [g[0] - acc[i][0], g[1] - acc[i][1]];
+                    let a = if with_acc { acc[i] } else { [0.0, 0.0] };
+                    let ga = [g[0] - a[0], g[1] - a[1]];
                     *p = (-half * rho0 * (ga[0] * n[0] + ga[1] * n[1])).max(0.0);
                 }
             }
@@ -68,6 +70,8 @@ impl Solver {
         // Unknowns: fluid particles not on the surface. A domain with no Dirichlet row at all
         // (a closed or periodic box) has P defined up to a constant: pin the first particle.
         let mut k = 0u32;
+        std::mem::swap(&mut ws.unknown, &mut ws.unknown_prev);
+        ws.unknown.resize(nf, u32::MAX);
         ws.unknown_of.clear();
         for i in 0..nf {
             ws.unknown[i] = if parts.flag[i] == SurfaceFlag::Interior {
@@ -87,6 +91,11 @@ impl Solver {
             }
         }
         let n = ws.unknown_of.len();
+        // Where each unknown was last step, so the AMG hierarchy can be kept (`solve_ppe`).
+        let prev_ok = ws.unknown_prev.len() == nf && !ws.reordered;
+        ws.old_of_new.clear();
+        ws.old_of_new
+            .extend(ws.unknown_of.iter().map(|&i| if prev_ok { ws.unknown_prev[i as usize] } else { u32::MAX }));
         let (unknown, unknown_of) = (&ws.unknown, &ws.unknown_of);
         let nl = &self.nl;
         let rho = &ws.rho_star;
@@ -195,8 +204,27 @@ impl Solver {
             let p = &self.cfg.paper;
             jacobi_relax(&self.matrix, &ws.rhs_u, &mut ws.x, p.jacobi_omega, p.jacobi_sweeps, self.cfg.solve.tol)
         } else {
-            self.psolver.solve(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve).map_err(|e| e.to_string())?
+            // The AMG hierarchy is rebuilt only every `reuse_steps` steps, after a
+            // renumbering of the fluid, or once the iterations have grown by `reuse_growth`;
+            // in between it is retargeted at the new matrix (`AmgHierarchy::retarget`).
+            let amg = &self.cfg.solve.amg;
+            let keep = !ws.reordered
+                && ws.amg_age + 1 < amg.reuse_steps
+                && (self.psolver.last_info().iterations as f64) <= amg.reuse_growth * ws.amg_base_iterations as f64;
+            let old = keep.then_some(&ws.old_of_new[..]);
+            let info = self
+                .psolver
+                .solve_reusing(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve, old)
+                .map_err(|e| e.to_string())?;
+            if info.rebuilt {
+                ws.amg_age = 0;
+                ws.amg_base_iterations = info.iterations.max(1);
+            } else {
+                ws.amg_age += 1;
+            }
+            info
         };
+        ws.reordered = false;
         let (unknown, x, flag) = (&ws.unknown, &ws.x, &parts.flag);
         // Dirichlet particles keep the surface value set before assembly; the pinned one is 0.
         parts.p.par_iter_mut().enumerate().for_each(|(i, p)| {

@@ -118,6 +118,7 @@ impl Solver {
         }
         let ws = &mut self.ws;
         parts.permute_fluid(&ws.perm, &mut ws.scratch2, &mut ws.scratch1, &mut ws.scratch_flags);
+        ws.reordered = true;
     }
 
     fn build_neighbours(&mut self, parts: &Particles) {
@@ -224,11 +225,26 @@ impl Solver {
         let bad_pos = parts.pos[..nf].par_iter().position_first(|x| !(x[0].is_finite() && x[1].is_finite()));
         if rep.max_speed > limit || bad_pos.is_some() {
             let i = bad_pos.unwrap_or(imax);
+            // The particle's neighbourhood at the search of this step: what it saw decides
+            // whether the cause is a lone particle, a wall gap or a bad pressure.
+            let (mut nfl, mut nwall, mut pmax) = (0usize, 0usize, f64::NEG_INFINITY);
+            for q in self.nl.of(i) {
+                let j = q.j as usize;
+                if j == i {
+                    continue;
+                }
+                if j < nf {
+                    nfl += 1;
+                    pmax = pmax.max(parts.p[j]);
+                } else {
+                    nwall += 1;
+                }
+            }
             return Err(StepError::BlowUp {
                 t,
                 what: format!(
-                    "particle {i} at ({:.4}, {:.4}) m has speed {:.3e} m/s (limit {limit} m/s); dt = {:.3e} s, PPE ‖r‖/‖b‖ = {:.2e} after {} iterations, {} surface particles",
-                    parts.pos[i][0], parts.pos[i][1], rep.max_speed, rep.dt, rep.ppe.relative_residual, rep.ppe.iterations, rep.surface
+                    "particle {i} at ({:.4}, {:.4}) m has speed {:.3e} m/s (limit {limit} m/s); it was {:?} with p = {:.4e} Pa, {nfl} fluid neighbours (largest p {:.4e} Pa) and {nwall} wall neighbours; dt = {:.3e} s, PPE ‖r‖/‖b‖ = {:.2e} after {} iterations, {} surface particles",
+                    parts.pos[i][0], parts.pos[i][1], rep.max_speed, parts.flag[i], parts.p[i], pmax, rep.dt, rep.ppe.relative_residual, rep.ppe.iterations, rep.surface
                 ),
             });
         }

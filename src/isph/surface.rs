@@ -15,7 +15,18 @@ impl Solver {
     /// - the renormalisation L_i = M_i^{−T}, M_i = Σ_j V_j (r_j − r_i) ⊗ ∇W_ij, so that
     ///   L_i Σ_j V_j (f_j − f_i)∇W_ij is exact for linear f (Bonet & Lok 1999); identity
     ///   where det M_i < 0.1,
-    /// - ∇C_i = Σ_j V_j ∇W_ij, whose direction gives the surface normal n = −∇C/|∇C|.
+    /// - ∇C_i = Σ_j V_j ∇W_ij, whose direction gives the surface normal n = −∇C/|∇C|,
+    /// - C_i = Σ_j V_j W_ij: a particle away from walls with C_i ≥ `surface_max_concentration`
+    ///   has a full support and is never a surface particle. Clustered particles inside the fluid have
+    ///   ∇·r < 1.5 but C ≈ 1 (up to 1.3); flagged, they held P ≈ 0 inside water at 3–5 kPa,
+    ///   were denied the normal part of shifting that would spread them, and grew in number
+    ///   (Heinrich submarine above the stopped block: 18 flags at t = 1.6 s, 213 at 2.8 s,
+    ///   kinetic energy up fivefold, a blow-up at 4.8 s). True surface particles have
+    ///   C ≈ 0.72–0.79. Below `surface_min_concentration` a particle is a surface particle
+    ///   whatever ∇·r says: a particle on the edge of a jet or film with ∇·r ≥ 1.5, solved as
+    ///   interior with Dirichlet neighbours on one side only, gets a large negative pressure
+    ///   whose one-sided gradient throws it outwards, which raises its divergence further
+    ///   (a dam break blew up so at t = 2.6 s, after the far-wall impact).
     ///
     /// `density` (ρ*) is used instead of ∇·r by the paper's test ρ* < β ρ0.
     pub(crate) fn detect_surface(&mut self, parts: &mut Particles, density: Option<(&[f64], f64)>) {
@@ -24,19 +35,27 @@ impl Solver {
         let threshold = self.cfg.modified.div_r_threshold;
         let use_divr = density.is_none() && self.cfg.modified.surface == SurfaceDetection::DivR;
         let correct = self.cfg.modified.kernel_correction;
+        let nf = parts.nf;
+        let c_max = if use_divr { self.cfg.modified.surface_max_concentration } else { f64::INFINITY };
+        let c_min = self.cfg.modified.surface_min_concentration;
+        let hyst = self.cfg.modified.surface_hysteresis;
         let ws = &mut self.ws;
+        ws.conc.resize(parts.nf, 0.0);
         parts
             .flag
             .par_iter_mut()
+            .zip(ws.conc.par_iter_mut())
             .zip(ws.div_r.par_iter_mut())
             .zip(ws.lmat.par_iter_mut())
             .zip(ws.grad_c.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (((flag, divr), lmat), gc))| {
-                let (mut d, mut m, mut c) = (0.0, [0.0; 4], [0.0; 2]);
+            .for_each(|(i, ((((flag, conc), divr), lmat), gc))| {
+                let (mut d, mut m, mut c, mut cs, mut walls) = (0.0, [0.0; 4], [0.0; 2], 0.0, false);
                 let list = nl.of(i);
                 for p in list {
                     let g = p.grad();
+                    cs += v * p.w;
+                    walls |= p.j as usize >= nf;
                     // r_j − r_i = −r_ij.
                     d -= v * (p.rx * g[0] + p.ry * g[1]);
                     m[0] -= v * p.rx * g[0];
@@ -48,6 +67,14 @@ impl Solver {
                 }
                 *divr = d;
                 *gc = c;
+                let sparse = use_divr && cs < c_min;
+                // Next to a wall ∇·r decides alone: there the test removed the surface flag
+                // where a free surface meets a wall across a lattice gap, and the corner
+                // climbed the wall (`still_water_with_wall_gap_does_not_climb`).
+                if walls {
+                    cs = 0.0;
+                }
+                *conc = cs;
                 let det = m[0] * m[3] - m[1] * m[2];
                 *lmat = if correct && det > 0.1 {
                     // M^{-1} = [m3 −m1; −m2 m0]/det; its transpose:
@@ -55,11 +82,15 @@ impl Solver {
                 } else {
                     [1.0, 0.0, 0.0, 1.0]
                 };
+                // Hysteresis: a surface particle stays one until ∇·r clears the threshold by
+                // `surface_hysteresis`, so that it does not flicker between a Dirichlet value
+                // and a solved pressure from step to step.
+                let thr = if *flag == SurfaceFlag::Interior { threshold } else { threshold + hyst };
                 *flag = if list.len() < ISOLATED_BELOW {
                     SurfaceFlag::Isolated
                 } else if match density {
                     Some((rho, beta_rho0)) => rho[i] < beta_rho0,
-                    None => use_divr && d < threshold,
+                    None => sparse || (use_divr && d < thr && cs < c_max),
                 } {
                     SurfaceFlag::Surface
                 } else {
@@ -78,9 +109,9 @@ impl Solver {
             let h = self.cfg.kernel.h;
             let r_band = threshold + 0.35;
             let gc = &ws.grad_c;
-            let divr = &ws.div_r;
+            let (divr, conc) = (&ws.div_r, &ws.conc);
             parts.flag.par_iter_mut().enumerate().for_each(|(i, flag)| {
-                if *flag != SurfaceFlag::Interior || divr[i] >= r_band {
+                if *flag != SurfaceFlag::Interior || divr[i] >= r_band || conc[i] >= c_max {
                     return;
                 }
                 let l = (gc[i][0] * gc[i][0] + gc[i][1] * gc[i][1]).sqrt();

@@ -76,6 +76,8 @@ pub struct AmgHierarchy {
     p_rows: Vec<ChunkRows>,
     ap_rows: Vec<ChunkRows>,
     ac_rows: Vec<ChunkRows>,
+    /// Scratch prolongator for `retarget`.
+    p_scratch: CsrMatrix,
     /// Accumulated setup seconds: [diag+bounds, aggregation, P, Pᵀ, Galerkin, coarse factor].
     pub phase_s: [f64; 6],
 }
@@ -157,6 +159,54 @@ impl AmgHierarchy {
             lap(&mut self.phase_s, 4);
             l += 1;
         }
+    }
+
+    /// Points a hierarchy built for an earlier matrix at a new fine matrix `a0`, keeping
+    /// every coarse level: unknown r of `a0` was unknown `old[r]` of the earlier matrix
+    /// (`u32::MAX` for one that is new). The fine level's smoother data (D⁻¹, ρ bound) is
+    /// recomputed from `a0`; the first prolongator keeps the rows of surviving unknowns and
+    /// gives new ones an empty row (only the smoother acts on them).
+    ///
+    /// The V-cycle stays symmetric positive definite for symmetric `a0`, so it remains a
+    /// valid CG preconditioner; it is only a worse approximation of A⁻¹ as the matrix drifts
+    /// from the one the coarse levels were built for, which costs iterations, never accuracy
+    /// (the tolerance is checked on the true residual). Returns false, doing nothing, where
+    /// the hierarchy has no coarse level to keep.
+    pub fn retarget(&mut self, a0: &CsrMatrix, old: &[u32]) -> bool {
+        if self.nlev < 2 || old.len() != a0.nrows {
+            return false;
+        }
+        let n = a0.nrows;
+        let lm = &mut self.mats[0];
+        let n_old = lm.p.nrows;
+        let nc = lm.pt.nrows;
+        if old.iter().any(|&o| o != u32::MAX && o as usize >= n_old) {
+            return false;
+        }
+        inverse_diagonal(a0, &mut lm.dinv);
+        lm.rho = gershgorin(a0, &lm.dinv);
+        let w = &mut self.work[0];
+        for v in [&mut w.x, &mut w.b, &mut w.r, &mut w.d] {
+            ensure_len(v, n);
+            v.truncate(n);
+        }
+        let q = &mut self.p_scratch;
+        q.nrows = n;
+        q.row_ptr.clear();
+        q.row_ptr.push(0);
+        q.col_idx.clear();
+        q.values.clear();
+        for &o in old {
+            if o != u32::MAX {
+                let (s, e) = (lm.p.row_ptr[o as usize], lm.p.row_ptr[o as usize + 1]);
+                q.col_idx.extend_from_slice(&lm.p.col_idx[s..e]);
+                q.values.extend_from_slice(&lm.p.values[s..e]);
+            }
+            q.row_ptr.push(q.col_idx.len());
+        }
+        std::mem::swap(&mut lm.p, q);
+        lm.p.transpose_into(nc, &mut lm.pt);
+        true
     }
 
     /// Applies one V-cycle: `z ≈ A⁻¹ r`.

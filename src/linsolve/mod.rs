@@ -103,6 +103,12 @@ pub struct AmgParams {
     /// ρ bounded by Gershgorin. 4/3 is the classical SA choice; 0 gives
     /// unsmoothed (plain) aggregation.
     pub prolongation_omega: f64,
+    /// Time steps a hierarchy may be kept (retargeted at each new matrix) before it is
+    /// rebuilt; 1 rebuilds it every step. The pressure solve decides; see `isph::pressure`.
+    pub reuse_steps: usize,
+    /// A kept hierarchy is rebuilt early once a solve takes more than this many times the
+    /// iterations of the solve right after the last rebuild.
+    pub reuse_growth: f64,
 }
 
 impl Default for AmgParams {
@@ -115,6 +121,8 @@ impl Default for AmgParams {
             post_smooth: 1,
             smoother: Smoother::Jacobi,
             prolongation_omega: 4.0 / 3.0,
+            reuse_steps: 10,
+            reuse_growth: 1.3,
         }
     }
 }
@@ -129,6 +137,8 @@ pub struct SolveInfo {
     pub setup_s: f64,
     /// Krylov iterations, seconds.
     pub solve_s: f64,
+    /// Whether the preconditioner was built anew (false: an AMG hierarchy was retargeted).
+    pub rebuilt: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -190,13 +200,28 @@ impl PressureSolver {
     /// The preconditioner is rebuilt on every call (the matrix changes every
     /// time step).
     pub fn solve(&mut self, a: &CsrMatrix, b: &[f64], x: &mut [f64], p: &SolveParams) -> Result<SolveInfo, SolveError> {
+        self.solve_reusing(a, b, x, p, None)
+    }
+
+    /// As [`solve`](Self::solve), but with `Some(old)` the AMG hierarchy of the previous
+    /// solve is kept and retargeted at `a` instead of rebuilt ([`AmgHierarchy::retarget`]:
+    /// unknown r of `a` was unknown `old[r]` of the previous matrix). Falls back to a
+    /// rebuild where there is nothing to keep. `SolveInfo::rebuilt` says which happened.
+    pub fn solve_reusing(
+        &mut self,
+        a: &CsrMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        p: &SolveParams,
+        old: Option<&[u32]>,
+    ) -> Result<SolveInfo, SolveError> {
         // A solve issues hundreds of small fork-joins; entered from outside
         // the pool, each would be a cross-thread hand-off with wake-ups.
         // Enter the pool once instead (when there is parallel work at all).
         if rayon::current_thread_index().is_none() && ops::par_nnz(a.nnz()) {
-            return rayon::scope(|_| self.solve_in_pool(a, b, x, p));
+            return rayon::scope(|_| self.solve_in_pool(a, b, x, p, old));
         }
-        self.solve_in_pool(a, b, x, p)
+        self.solve_in_pool(a, b, x, p, old)
     }
 
     fn solve_in_pool(
@@ -205,6 +230,7 @@ impl PressureSolver {
         b: &[f64],
         x: &mut [f64],
         p: &SolveParams,
+        old: Option<&[u32]>,
     ) -> Result<SolveInfo, SolveError> {
         let n = a.nrows;
         if !a.is_well_formed() || b.len() != n || x.len() != n {
@@ -225,10 +251,19 @@ impl PressureSolver {
             return Ok(self.last);
         }
         let t0 = Instant::now();
-        match p.preconditioner {
-            Preconditioner::Jacobi => cg::inverse_diagonal(a, &mut self.inv_diag),
-            Preconditioner::Amg => self.amg.setup(a, &p.amg),
-        }
+        let rebuilt = match p.preconditioner {
+            Preconditioner::Jacobi => {
+                cg::inverse_diagonal(a, &mut self.inv_diag);
+                true
+            }
+            Preconditioner::Amg => {
+                let kept = old.is_some_and(|o| self.amg.retarget(a, o));
+                if !kept {
+                    self.amg.setup(a, &p.amg);
+                }
+                !kept
+            }
+        };
         let setup_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let mut jac;
@@ -250,6 +285,7 @@ impl PressureSolver {
         let solve_s = t1.elapsed().as_secs_f64();
         self.last.setup_s = setup_s;
         self.last.solve_s = solve_s;
+        self.last.rebuilt = rebuilt;
         match out {
             Ok(o) => {
                 self.last.iterations = o.iterations;

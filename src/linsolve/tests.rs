@@ -278,3 +278,44 @@ fn bench_table() {
         }
     }
 }
+
+/// A hierarchy built for one matrix and retargeted at another (as the PPE reuses it between
+/// time steps) must still give a symmetric positive-definite V-cycle and a converged solve
+/// with the true residual below the tolerance, whatever the unknowns' correspondence.
+#[test]
+fn retargeted_hierarchy_still_solves_to_tolerance() {
+    let a_old = sph_laplacian(60, 60, 1, true);
+    let p = params(Preconditioner::Amg, Method::Cg, 1e-6);
+    for (seed, side) in [(2u64, 60usize), (3, 56)] {
+        let a = sph_laplacian(side, side, seed, true);
+        let n = a.nrows;
+        // Every 97th unknown is "new"; the others map onto old unknowns (in range, monotone).
+        let old: Vec<u32> = (0..n).map(|r| if r % 97 == 3 { u32::MAX } else { (r * a_old.nrows / n) as u32 }).collect();
+        let mut s = PressureSolver::new();
+        let mut x = vec![0.0; a_old.nrows];
+        s.solve(&a_old, &rhs(a_old.nrows, 5), &mut x, &p).unwrap();
+        let b = rhs(n, 9);
+        let mut x = vec![0.0; n];
+        let info = s.solve_reusing(&a, &b, &mut x, &p, Some(&old)).unwrap();
+        assert!(!info.rebuilt, "the hierarchy should have been kept");
+        let rr = rel_residual(&a, &b, &x);
+        assert!(info.converged && rr <= 1e-6, "{info:?}, true residual {rr}");
+        let (_, fresh) = solve(&a, &b, &p);
+        // Same lattice, new jitter (as between two time steps): the kept hierarchy stays a
+        // good preconditioner. With a different size and an arbitrary correspondence it is
+        // a poor one, but still a valid one: the solve converges all the same.
+        if side == 60 {
+            assert!(info.iterations <= 2 * fresh.iterations, "kept {} vs fresh {}", info.iterations, fresh.iterations);
+        }
+        // Symmetry and positivity of the retargeted V-cycle.
+        let (u, v) = (rhs(n, 11), rhs(n, 12));
+        let h = &mut s.amg;
+        let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
+        h.vcycle(&a, &u, &mut mu);
+        h.vcycle(&a, &v, &mut mv);
+        let (vmu, umv) = (ops::dot(&v, &mu), ops::dot(&u, &mv));
+        assert!((vmu - umv).abs() <= 1e-10 * vmu.abs().max(umv.abs()), "{vmu} vs {umv}");
+        assert!(ops::dot(&u, &mu) > 0.0);
+        println!("side {side}: kept hierarchy {} iterations, fresh {}", info.iterations, fresh.iterations);
+    }
+}

@@ -22,6 +22,9 @@ pub struct PpeStats {
     /// Seconds spent building preconditioners and iterating, summed over the run.
     pub setup_s: f64,
     pub iterate_s: f64,
+    /// Steps whose preconditioner was built anew; in the others the AMG hierarchy of an
+    /// earlier step was kept (`solver.amg.reuse_steps`).
+    pub preconditioner_builds: usize,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]

@@ -259,9 +259,23 @@ pub struct ModifiedOptions {
     pub wall_body_acceleration: bool,
     pub surface: SurfaceDetection,
     pub div_r_threshold: f64,
+    /// A particle whose kernel sum C_i = Σ_j V_j W_ij (walls included) reaches this is not
+    /// on the free surface whatever ∇·r says: its support is full. ∇·r also drops where
+    /// particles cluster (C > 1), and such clusters, made Dirichlet, feed themselves.
+    /// Surface particles have C ≈ 0.75; 1 or more switches the test off.
+    pub surface_max_concentration: f64,
+    /// A particle whose kernel sum C_i (walls included) is below this is on the free surface
+    /// whatever ∇·r says: its support is mostly empty (the particle-number-density test of
+    /// MPS, Koshizuka & Oka 1996). Inside the fluid C_i stays above about 0.7.
+    pub surface_min_concentration: f64,
+    /// A surface particle returns to the interior only once ∇·r ≥ threshold + this.
+    pub surface_hysteresis: f64,
     /// Surface particles carry the pressure extrapolated from P = 0 at dx/2 outside them
     /// (the true free surface); off: P = 0 on the surface particles themselves.
     pub surface_offset: bool,
+    /// The surface extrapolation uses the particle's own acceleration, ∇P = ρ(g − a_s);
+    /// false: the hydrostatic ∇P = ρg.
+    pub surface_offset_acceleration: bool,
     /// Kernel-gradient-corrected (renormalised) pressure gradient.
     pub kernel_correction: bool,
     /// Velocity-scaled Fickian shifting coefficient A (0 switches shifting off).
@@ -272,6 +286,9 @@ pub struct ModifiedOptions {
     /// The default 0.01 stops the slow volume drift of a purely divergence-free projection
     /// (a 1 m still tank rises 1 cm in 2 s without it).
     pub density_invariance: f64,
+    /// Apply the density term also to particles with no interior fluid neighbour (in films
+    /// one or two particles thick); see `isph::correct::ppe_source_modified`.
+    pub density_invariance_in_films: bool,
     /// XSPH velocity smoothing ε (0 = off, the default here).
     pub xsph: f64,
     /// Morris et al. (1997) wall-distance ratio cap for the no-slip ghost velocity.
@@ -286,11 +303,16 @@ impl Default for ModifiedOptions {
             wall_body_acceleration: false,
             surface: SurfaceDetection::DivR,
             div_r_threshold: 1.5,
+            surface_max_concentration: 0.95,
+            surface_min_concentration: 0.6,
+            surface_hysteresis: 0.0,
             surface_offset: true,
+            surface_offset_acceleration: true,
             kernel_correction: true,
             shifting: 2.0,
             shift_cap: 0.1,
             density_invariance: 0.01,
+            density_invariance_in_films: false,
             xsph: 0.0,
             no_slip: true,
         }
@@ -372,6 +394,9 @@ impl Default for TimeOptions {
 pub struct OutputOptions {
     /// VTU frame interval (s); none = no frames.
     pub frames: Option<f64>,
+    /// Simulated time (s) of the first frame; frames before it are skipped, so a user can
+    /// look closely at the end of a long run without writing the whole of it.
+    pub frames_start: f64,
     /// Write front.csv (front and column height) at this interval.
     pub front: Option<FrontProbe>,
     pub gauges: Vec<Gauge>,
@@ -388,6 +413,7 @@ impl Default for OutputOptions {
     fn default() -> Self {
         OutputOptions {
             frames: None,
+            frames_start: 0.0,
             front: None,
             gauges: vec![],
             probe_interval: 0.01,
@@ -408,11 +434,18 @@ pub struct FrontProbe {
     /// Front travels to +x (false: to −x).
     pub positive: bool,
     pub interval: f64,
+    /// Count fluid that wets a solid ahead of the connected body as part of the front: the
+    /// tip film of a dry-bed surge, which thins to zero depth and which a particle method
+    /// can only show as bed particles more than 2h apart. That is the front of Ritter's
+    /// closed form (where h = 0). Off (the default) the front stops at the first gap wider
+    /// than 2h: the leading edge of the connected surge, which is what the laboratory
+    /// measurements (Martin & Moyce, Koshizuka & Oka) record.
+    pub bed_film: bool,
 }
 
 impl Default for FrontProbe {
     fn default() -> Self {
-        FrontProbe { wall_x: 0.0, bed_y: 0.0, positive: true, interval: 0.005 }
+        FrontProbe { wall_x: 0.0, bed_y: 0.0, positive: true, interval: 0.005, bed_film: false }
     }
 }
 

@@ -48,6 +48,15 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
     positive("time.cfl", s.time.cfl)?;
     positive("time.dt_max", s.time.dt_max)?;
     positive("output.probe_interval", s.output.probe_interval)?;
+    positive("modified.surface_max_concentration", s.modified.surface_max_concentration)?;
+    non_negative("modified.surface_min_concentration", s.modified.surface_min_concentration)?;
+    positive("solver.amg.reuse_steps", s.solver.amg.reuse_steps as f64)?;
+    if !(s.solver.amg.reuse_growth >= 1.0 && s.solver.amg.reuse_growth.is_finite()) {
+        return Err(bad(
+            "solver.amg.reuse_growth",
+            format!("must be a finite factor ≥ 1 (got {})", s.solver.amg.reuse_growth),
+        ));
+    }
     if s.time.body_substeps == 0 {
         return Err(bad("body_substeps", "must be at least 1".into()));
     }
@@ -56,6 +65,9 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
     }
     if let Some(f) = s.output.frames {
         positive("output.frames", f)?;
+    }
+    if !(s.output.frames_start >= 0.0 && s.output.frames_start.is_finite()) {
+        return Err(bad("output.frames_start", format!("must be a finite time ≥ 0 (got {})", s.output.frames_start)));
     }
     for (name, p) in [("periodic_x", s.periodic_x), ("periodic_y", s.periodic_y)] {
         if let Some((lo, hi)) = p {

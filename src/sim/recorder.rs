@@ -22,7 +22,7 @@ pub struct Recorder {
     frames: Vec<(f64, String)>,
     profiles_done: usize,
     scratch_u: Vec<u32>,
-    scratch_f: Vec<f64>,
+    scratch_front: Vec<(f64, u32)>,
     written: Vec<String>,
 }
 
@@ -107,11 +107,11 @@ impl Recorder {
             bodies,
             next_probe: 0.0,
             next_front: 0.0,
-            next_frame: 0.0,
+            next_frame: o.frames_start,
             frames: vec![],
             profiles_done: 0,
             scratch_u: vec![],
-            scratch_f: vec![],
+            scratch_front: vec![],
             written,
         })
     }
@@ -186,14 +186,17 @@ impl Recorder {
         if let (Some(f), Some(fp)) = (&mut self.front, &s.output.front) {
             if force || t + eps >= self.next_front {
                 self.next_front = (t / fp.interval + eps).floor() * fp.interval + fp.interval;
+                // Wetting a solid, from this step's neighbour list (none before the first step).
+                let (nl, nf) = (&b.solver.nl, b.parts.nf);
+                let wets = |i: usize| nl.of(i).iter().any(|p| p.j as usize >= nf);
+                let film = fp.bed_film && nl.queries() == nf;
                 let (front, col) = probes::front_and_column(
                     &b.parts,
                     s.dx,
                     k.h,
-                    fp.wall_x,
-                    fp.bed_y,
-                    fp.positive,
-                    &mut self.scratch_f,
+                    fp,
+                    film.then_some(&wets as &dyn Fn(usize) -> bool),
+                    &mut self.scratch_front,
                 );
                 f.row(t, &[Some(front), Some(col)]).map_err(io(&f.path.clone()))?;
             }
@@ -207,8 +210,10 @@ impl Recorder {
             self.profiles_done += 1;
         }
         if let Some(dtf) = frames {
-            if t + eps >= self.next_frame || (force && self.frames.last().is_none_or(|f| f.0 < t - eps)) {
-                self.next_frame = (t / dtf + eps).floor() * dtf + dtf;
+            let started = t + eps >= self.scene.output.frames_start;
+            let forced = force && started && self.frames.last().is_none_or(|f| f.0 < t - eps);
+            if (started && t + eps >= self.next_frame) || forced {
+                self.next_frame = ((t / dtf + eps).floor() * dtf + dtf).max(self.scene.output.frames_start);
                 let name = format!("frame_{:05}.vtu", self.frames.len());
                 let p = self.dir.join("frames").join(&name);
                 vtu::write_frame(&p, &b.parts, &b.kinds).map_err(io(&p))?;
@@ -250,6 +255,7 @@ impl Summary {
         p.residual_max = p.residual_max.max(rep.ppe.relative_residual);
         p.unknowns_mean = (p.unknowns_mean * n + rep.unknowns as f64) / m;
         p.setup_s += rep.ppe.setup_s;
+        p.preconditioner_builds += rep.ppe.rebuilt as usize;
         p.iterate_s += rep.ppe.solve_s;
         if !rep.ppe.converged {
             p.unconverged_steps += 1;
