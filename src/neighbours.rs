@@ -147,45 +147,20 @@ impl NeighbourList {
         // visiting order (row by row, cell by cell, by index inside a cell) is unchanged.
         self.spos.resize(n, [0.0; 2]);
         self.spos.par_iter_mut().zip(self.sorted.par_iter()).for_each(|(q, &j)| *q = pos[j as usize]);
-        let s2 = support * support;
-        let (cell_start, sorted, spos) = (&self.cell_start, &self.sorted, &self.spos);
-        let visit = |i: usize, f: &mut dyn FnMut(usize, f64, f64, f64)| {
-            let p = pos[i];
-            let (cx, cy) = g.coords(&p);
-            let run = |c0: usize, c1: usize, f: &mut dyn FnMut(usize, f64, f64, f64)| {
-                let (k0, k1) = (cell_start[c0] as usize, cell_start[c1 + 1] as usize);
-                for (&j, q) in sorted[k0..k1].iter().zip(&spos[k0..k1]) {
-                    let rx = min_image(p[0] - q[0], px);
-                    let ry = min_image(p[1] - q[1], py);
-                    let r2 = rx * rx + ry * ry;
-                    if r2 < s2 {
-                        f(j as usize, rx, ry, r2);
-                    }
-                }
-            };
-            for dy in -1i64..=1 {
-                let Some(yy) = g.neighbour_index(cy as i64 + dy, g.ny, g.wrap_y) else {
-                    continue;
-                };
-                let row = yy * g.nx;
-                let (lo, hi) = (cx as i64 - 1, cx as i64 + 1);
-                if !g.wrap_x || (lo >= 0 && hi < g.nx as i64) {
-                    let (lo, hi) = (lo.max(0) as usize, (hi as usize).min(g.nx - 1));
-                    run(row + lo, row + hi, f);
-                } else {
-                    for dx in -1i64..=1 {
-                        if let Some(xx) = g.neighbour_index(cx as i64 + dx, g.nx, true) {
-                            run(row + xx, row + xx, f);
-                        }
-                    }
-                }
-            }
+        let scan = Scan {
+            g,
+            pos,
+            cell_start: &self.cell_start,
+            sorted: &self.sorted,
+            spos: &self.spos,
+            s2: support * support,
+            px,
+            py,
         };
-
         self.counts.resize(n_query, 0);
         self.counts.par_iter_mut().enumerate().for_each(|(i, c)| {
             let mut k = 0;
-            visit(i, &mut |_, _, _, _| k += 1);
+            scan.visit(i, &mut |_, _, _, _| k += 1);
             *c = k;
         });
         self.offsets.resize(n_query + 1, 0);
@@ -198,12 +173,66 @@ impl NeighbourList {
         // Each particle fills its own disjoint slice of the pair buffer, so the fill is parallel.
         par_fill(&mut self.pairs, offsets, |i, out| {
             let mut k = 0;
-            visit(i, &mut |j, rx, ry, r2| {
+            scan.visit(i, &mut |j, rx, ry, r2| {
                 let r = r2.sqrt();
                 out[k] = Pair { j: j as u32, rx, ry, w: kernel.w(r), fg: kernel.grad_over_r(r) };
                 k += 1;
             });
         });
+    }
+}
+
+/// What a query needs to scan the 3×3 block of cells around a particle. The visitor is a
+/// generic parameter, so the per-candidate callback is inlined in both passes of `build`.
+struct Scan<'a> {
+    g: Grid,
+    pos: &'a [[f64; 2]],
+    cell_start: &'a [u32],
+    sorted: &'a [u32],
+    spos: &'a [[f64; 2]],
+    s2: f64,
+    px: Option<Periodic>,
+    py: Option<Periodic>,
+}
+
+impl Scan<'_> {
+    /// Calls `f(j, rx, ry, r²)` for every particle j within the support of particle i.
+    #[inline(always)]
+    fn visit<F: FnMut(usize, f64, f64, f64)>(&self, i: usize, f: &mut F) {
+        let g = &self.g;
+        let p = self.pos[i];
+        let (cx, cy) = g.coords(&p);
+        for dy in -1i64..=1 {
+            let Some(yy) = g.neighbour_index(cy as i64 + dy, g.ny, g.wrap_y) else {
+                continue;
+            };
+            let row = yy * g.nx;
+            let (lo, hi) = (cx as i64 - 1, cx as i64 + 1);
+            if !g.wrap_x || (lo >= 0 && hi < g.nx as i64) {
+                let (lo, hi) = (lo.max(0) as usize, (hi as usize).min(g.nx - 1));
+                self.run(p, row + lo, row + hi, f);
+            } else {
+                for dx in -1i64..=1 {
+                    if let Some(xx) = g.neighbour_index(cx as i64 + dx, g.nx, true) {
+                        self.run(p, row + xx, row + xx, f);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The particles of cells c0..=c1, which are contiguous in cell order.
+    #[inline(always)]
+    fn run<F: FnMut(usize, f64, f64, f64)>(&self, p: [f64; 2], c0: usize, c1: usize, f: &mut F) {
+        let (k0, k1) = (self.cell_start[c0] as usize, self.cell_start[c1 + 1] as usize);
+        for (&j, q) in self.sorted[k0..k1].iter().zip(&self.spos[k0..k1]) {
+            let rx = min_image(p[0] - q[0], self.px);
+            let ry = min_image(p[1] - q[1], self.py);
+            let r2 = rx * rx + ry * ry;
+            if r2 < self.s2 {
+                f(j as usize, rx, ry, r2);
+            }
+        }
     }
 }
 
