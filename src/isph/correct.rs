@@ -32,19 +32,14 @@ impl Solver {
         let this = &*self;
         rhs.par_iter_mut().enumerate().for_each(|(i, b)| {
             let ui = us[i];
-            let (mut a, mut rho_sum, mut wall, mut interior) = ([0.0; 4], 0.0, 0.0, false);
+            let (mut div, mut rho_sum, mut wall, mut interior) = (0.0, 0.0, 0.0, false);
             for p in nl.of(i) {
                 let j = p.j as usize;
                 interior |= j < nf && j != i && flag[j] == SurfaceFlag::Interior;
                 let g = p.grad();
                 rho_sum += m * p.w;
                 let uj = if j < nf { us[j] } else { vel[j] };
-                let du = [uj[0] - ui[0], uj[1] - ui[1]];
-                // a[2c + b] = Σ V (u_j − u_i)_b ∂W/∂x_c.
-                a[0] += v * du[0] * g[0];
-                a[1] += v * du[1] * g[0];
-                a[2] += v * du[0] * g[1];
-                a[3] += v * du[1] * g[1];
+                div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
                 if j >= nf {
                     let acc = this.wall_offset_acc(wacc[j - nf]);
                     let aiw = -2.0 * v / rho0 * (p.r2() * p.fg) / (p.r2() + eta2);
@@ -52,7 +47,6 @@ impl Solver {
                     wall -= aiw * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
                 }
             }
-            let div = a[0] + a[3];
             *b = -div / dt + wall;
             if alpha != 0.0 && (interior || films) {
                 *b -= alpha * (rho0 - rho_sum) / (rho0 * dt * dt);

@@ -151,8 +151,9 @@ pub(crate) struct Workspace {
     pub grad_c: Vec<[f64; 2]>,
     pub normal: Vec<[f64; 2]>,
     pub near_surface: Vec<bool>,
-    /// Kernel sum C_i = Σ_j V_j W_ij (walls included).
-    pub conc: Vec<f64>,
+    /// Away from walls, with a kernel sum C_i = Σ_j V_j W_ij at or above
+    /// `surface_max_concentration`: never a surface particle.
+    pub full_support: Vec<bool>,
     pub mu: Vec<f64>,
     pub rhs: Vec<f64>,
     /// Right-hand side gathered onto the unknowns.

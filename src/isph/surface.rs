@@ -38,18 +38,17 @@ impl Solver {
         let nf = parts.nf;
         let c_max = if use_divr { self.cfg.modified.surface_max_concentration } else { f64::INFINITY };
         let c_min = self.cfg.modified.surface_min_concentration;
-        let hyst = self.cfg.modified.surface_hysteresis;
         let ws = &mut self.ws;
-        ws.conc.resize(parts.nf, 0.0);
+        ws.full_support.resize(parts.nf, false);
         parts
             .flag
             .par_iter_mut()
-            .zip(ws.conc.par_iter_mut())
+            .zip(ws.full_support.par_iter_mut())
             .zip(ws.div_r.par_iter_mut())
             .zip(ws.lmat.par_iter_mut())
             .zip(ws.grad_c.par_iter_mut())
             .enumerate()
-            .for_each(|(i, ((((flag, conc), divr), lmat), gc))| {
+            .for_each(|(i, ((((flag, full), divr), lmat), gc))| {
                 let (mut d, mut m, mut c, mut cs, mut walls) = (0.0, [0.0; 4], [0.0; 2], 0.0, false);
                 let list = nl.of(i);
                 for p in list {
@@ -68,13 +67,10 @@ impl Solver {
                 *divr = d;
                 *gc = c;
                 let sparse = use_divr && cs < c_min;
-                // Next to a wall ∇·r decides alone: there the test removed the surface flag
-                // where a free surface meets a wall across a lattice gap, and the corner
+                // Next to a wall ∇·r decides alone: there the upper bound removed the surface
+                // flag where a free surface meets a wall across a lattice gap, and the corner
                 // climbed the wall (`still_water_with_wall_gap_does_not_climb`).
-                if walls {
-                    cs = 0.0;
-                }
-                *conc = cs;
+                *full = !walls && cs >= c_max;
                 let det = m[0] * m[3] - m[1] * m[2];
                 *lmat = if correct && det > 0.1 {
                     // M^{-1} = [m3 −m1; −m2 m0]/det; its transpose:
@@ -82,15 +78,11 @@ impl Solver {
                 } else {
                     [1.0, 0.0, 0.0, 1.0]
                 };
-                // Hysteresis: a surface particle stays one until ∇·r clears the threshold by
-                // `surface_hysteresis`, so that it does not flicker between a Dirichlet value
-                // and a solved pressure from step to step.
-                let thr = if *flag == SurfaceFlag::Interior { threshold } else { threshold + hyst };
                 *flag = if list.len() < ISOLATED_BELOW {
                     SurfaceFlag::Isolated
                 } else if match density {
                     Some((rho, beta_rho0)) => rho[i] < beta_rho0,
-                    None => sparse || (use_divr && d < thr && cs < c_max),
+                    None => sparse || (use_divr && d < threshold && !*full),
                 } {
                     SurfaceFlag::Surface
                 } else {
@@ -109,9 +101,9 @@ impl Solver {
             let h = self.cfg.kernel.h;
             let r_band = threshold + 0.35;
             let gc = &ws.grad_c;
-            let (divr, conc) = (&ws.div_r, &ws.conc);
+            let (divr, full) = (&ws.div_r, &ws.full_support);
             parts.flag.par_iter_mut().enumerate().for_each(|(i, flag)| {
-                if *flag != SurfaceFlag::Interior || divr[i] >= r_band || conc[i] >= c_max {
+                if *flag != SurfaceFlag::Interior || divr[i] >= r_band || full[i] {
                     return;
                 }
                 let l = (gc[i][0] * gc[i][0] + gc[i][1] * gc[i][1]).sqrt();

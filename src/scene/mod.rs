@@ -268,8 +268,6 @@ pub struct ModifiedOptions {
     /// whatever ∇·r says: its support is mostly empty (the particle-number-density test of
     /// MPS, Koshizuka & Oka 1996). Inside the fluid C_i stays above about 0.7.
     pub surface_min_concentration: f64,
-    /// A surface particle returns to the interior only once ∇·r ≥ threshold + this.
-    pub surface_hysteresis: f64,
     /// Surface particles carry the pressure extrapolated from P = 0 at dx/2 outside them
     /// (the true free surface); off: P = 0 on the surface particles themselves.
     pub surface_offset: bool,
@@ -305,7 +303,6 @@ impl Default for ModifiedOptions {
             div_r_threshold: 1.5,
             surface_max_concentration: 0.95,
             surface_min_concentration: 0.6,
-            surface_hysteresis: 0.0,
             surface_offset: true,
             surface_offset_acceleration: true,
             kernel_correction: true,
