@@ -101,6 +101,37 @@ impl Kernel {
         }
     }
 
+    /// (W(r), dW/dr / r) together, as `w` and `grad_over_r` give them bit for bit. Both
+    /// pieces of the cubic spline are computed and one is selected, so the neighbour search,
+    /// which calls this for every pair, has no data-dependent branch to mispredict.
+    #[inline(always)]
+    pub fn w_and_grad_over_r(&self, r: f64) -> (f64, f64) {
+        let q = r * self.inv_h;
+        let a = self.alpha * self.inv_h * self.inv_h;
+        match self.kind {
+            KernelKind::CubicSpline => {
+                let inner = (self.alpha * (1.0 - 1.5 * q * q + 0.75 * q * q * q), a * (-3.0 + 2.25 * q));
+                let t = 2.0 - q;
+                let outer = (self.alpha * 0.25 * t * t * t, -a * 0.75 * t * t / q);
+                let (w, g) = if q < 1.0 { inner } else { outer };
+                if q < 2.0 {
+                    (w, g)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            KernelKind::WendlandC2 => {
+                let t = 1.0 - 0.5 * q;
+                let (w, g) = (self.alpha * t * t * t * t * (2.0 * q + 1.0), -a * 5.0 * t * t * t);
+                if q < 2.0 {
+                    (w, g)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+        }
+    }
+
     /// W at the lattice spacing `dx`, for Shepard-style normalisations.
     pub fn w0(&self) -> f64 {
         self.w(0.0)
@@ -145,6 +176,17 @@ mod tests {
                 let fd = (k.w(r + e) - k.w(r - e)) / (2.0 * e);
                 let an = k.grad_over_r(r) * r;
                 assert!((fd - an).abs() <= 1e-5 * k.alpha / k.h, "{:?} r/h={}", k.kind, r / k.h);
+            }
+        }
+    }
+
+    #[test]
+    fn paired_evaluation_is_bit_identical() {
+        for k in kernels() {
+            for i in 0..=4100 {
+                let r = i as f64 * 1e-3 * k.support() * 0.5;
+                let (w, g) = k.w_and_grad_over_r(r);
+                assert_eq!((w.to_bits(), g.to_bits()), (k.w(r).to_bits(), k.grad_over_r(r).to_bits()), "r = {r}");
             }
         }
     }

@@ -11,7 +11,18 @@ fn main() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let code = match cli::main() {
+    // The whole command runs on a worker of rayon's pool (its size from RAYON_NUM_THREADS, else
+    // the number of cores). From there every parallel loop is a fork-join the calling thread
+    // takes part in; from the main thread each one would instead be handed to the pool while
+    // main sleeps, waking two threads per loop (thousands of loops per second in a run).
+    let pool = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool,
+        Err(e) => {
+            eprintln!("error: cannot start the thread pool: {e}");
+            std::process::exit(2);
+        }
+    };
+    let code = match pool.install(cli::main) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");

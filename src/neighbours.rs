@@ -1,8 +1,8 @@
-//! Neighbour search on a uniform cell grid (cell size ≥ the kernel support 2h).
+//! Neighbour search on a uniform cell grid (cell size ≥ half the kernel support 2h).
 //!
 //! Particles are binned by a counting sort on their cell index, then every fluid particle
-//! scans the 3×3 block of cells around its own. The result is a CSR list of pairs that
-//! carries, per pair, the offset r_ij = r_i − r_j (minimum image across periodic sides), the
+//! scans the 5×5 block of cells around its own. The result is a list of pairs per fluid
+//! particle that carries, per pair, the offset r_ij = r_i − r_j (minimum image across periodic sides), the
 //! distance, W_ij and the gradient factor, so that every later stage reads kernel values
 //! instead of recomputing them. The list is rebuilt once per time step into reused buffers.
 
@@ -45,9 +45,7 @@ impl Pair {
 /// Cell grid and the pair list, both reused across steps.
 #[derive(Default)]
 pub struct NeighbourList {
-    pub offsets: Vec<usize>,
-    pub pairs: Vec<Pair>,
-    counts: Vec<usize>,
+    store: PairStore,
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
@@ -55,6 +53,19 @@ pub struct NeighbourList {
     spos: Vec<[f64; 2]>,
     cursor: Vec<u32>,
     grid: Grid,
+}
+
+/// The pair buffer and where each query's pairs lie in it.
+#[derive(Default)]
+struct PairStore {
+    /// Pairs of all queries, chunk by chunk in slots that may leave gaps between chunks.
+    pairs: Vec<Pair>,
+    /// `pairs[range[i].0..range[i].1]` are the neighbours of query i.
+    range: Vec<(u32, u32)>,
+    /// Pairs per chunk of queries in the last build; they size the next build's slots.
+    chunk_pairs: Vec<usize>,
+    /// Start of each chunk's slot in `pairs` (one more entry than chunks).
+    slot: Vec<usize>,
 }
 
 #[derive(Default, Clone, Copy, Debug)]
@@ -96,13 +107,14 @@ impl NeighbourList {
 
     /// Number of particles the list was built for (0 before the first build).
     pub fn queries(&self) -> usize {
-        self.offsets.len().saturating_sub(1)
+        self.store.range.len()
     }
 
     /// Neighbours of fluid particle `i`.
     #[inline]
     pub fn of(&self, i: usize) -> &[Pair] {
-        &self.pairs[self.offsets[i]..self.offsets[i + 1]]
+        let (s, e) = self.store.range[i];
+        &self.store.pairs[s as usize..e as usize]
     }
 
     /// Rebuilds the list for the first `n_query` particles of `pos` (the fluid) against all of
@@ -142,8 +154,8 @@ impl NeighbourList {
             *k += 1;
         }
 
-        // Positions in cell order: the three cells of a row of the 3×3 block are contiguous
-        // there, so a query reads three runs of memory instead of nine scattered lookups. The
+        // Positions in cell order: the five cells of a row of the 5×5 block are contiguous
+        // there, so a query reads five runs of memory instead of 25 scattered lookups. The
         // visiting order (row by row, cell by cell, by index inside a cell) is unchanged.
         self.spos.resize(n, [0.0; 2]);
         self.spos.par_iter_mut().zip(self.sorted.par_iter()).for_each(|(q, &j)| *q = pos[j as usize]);
@@ -157,32 +169,125 @@ impl NeighbourList {
             px,
             py,
         };
-        self.counts.resize(n_query, 0);
-        self.counts.par_iter_mut().enumerate().for_each(|(i, c)| {
-            let mut k = 0;
-            scan.visit(i, &mut |_, _, _, _| k += 1);
-            *c = k;
-        });
-        self.offsets.resize(n_query + 1, 0);
-        self.offsets[0] = 0;
-        for i in 0..n_query {
-            self.offsets[i + 1] = self.offsets[i] + self.counts[i];
+        self.store.fill(&scan, n_query, kernel);
+    }
+}
+
+impl PairStore {
+    /// Finds and stores every query's pairs in one pass. Queries go in fixed chunks of
+    /// `CHUNK` (so the result does not depend on the thread count), and each chunk writes
+    /// into its own slot of `pairs`, sized from the chunk's pair count in the previous build
+    /// plus slack. A chunk that outgrows its slot is redone into a slot appended at the end;
+    /// its count sizes the next layout. A pass that only counted would cost as much as the
+    /// fill itself, since both scan the same candidates.
+    fn fill(&mut self, scan: &Scan, n_query: usize, kernel: &Kernel) {
+        let nchunk = n_query.div_ceil(CHUNK);
+        self.chunk_pairs.resize(nchunk, 0);
+        self.slot.clear();
+        let mut base = 0usize;
+        for &c in &self.chunk_pairs {
+            self.slot.push(base);
+            base += c + c / 8 + 64;
         }
-        self.pairs.resize(self.offsets[n_query], Pair::default());
-        let offsets = &self.offsets;
-        // Each particle fills its own disjoint slice of the pair buffer, so the fill is parallel.
-        par_fill(&mut self.pairs, offsets, |i, out| {
-            let mut k = 0;
-            scan.visit(i, &mut |j, rx, ry, r2| {
-                let r = r2.sqrt();
-                out[k] = Pair { j: j as u32, rx, ry, w: kernel.w(r), fg: kernel.grad_over_r(r) };
-                k += 1;
-            });
+        self.slot.push(base);
+        self.pairs.resize(base, Pair::default());
+        self.range.resize(n_query, (0, 0));
+        if nchunk == 0 {
+            return;
+        }
+        let overflow = fill_slots(scan, kernel, &self.slot, &mut self.pairs, &mut self.range, &mut self.chunk_pairs, 0);
+        if overflow == 0 {
+            return;
+        }
+        // Slots for the chunks that did not fit, after the regular ones, in chunk order. This
+        // allocates, but only when counts grow past the slack (the first build, a sudden
+        // compression), never in a steady run.
+        let mut redo: Vec<(usize, usize)> = Vec::with_capacity(overflow);
+        let mut end = base;
+        for (c, &count) in self.chunk_pairs.iter().enumerate() {
+            if count > self.slot[c + 1] - self.slot[c] {
+                redo.push((c, end));
+                end += count;
+            }
+        }
+        self.pairs.resize(end, Pair::default());
+        let (_, mut tail) = self.pairs.split_at_mut(base);
+        let mut jobs = Vec::with_capacity(redo.len());
+        let mut ranges: Vec<&mut [(u32, u32)]> = self.range.chunks_mut(CHUNK).collect();
+        for &(c, start) in redo.iter().rev() {
+            let (rest, out) = tail.split_at_mut(start - base);
+            tail = rest;
+            jobs.push((c, start, out, std::mem::take(&mut ranges[c])));
+        }
+        jobs.par_iter_mut().for_each(|(c, start, out, range)| {
+            fill_chunk(scan, kernel, *c * CHUNK, *start, out, range);
         });
     }
 }
 
-/// What a query needs to scan the 3×3 block of cells around a particle. The visitor is a
+/// Queries per chunk of the single-pass fill.
+const CHUNK: usize = 128;
+
+/// Fills chunks `c0..c0 + counts.len()` into their slots (`pairs` starts at slot `c0`),
+/// splitting the chunk range in halves across threads; returns how many chunks overflowed.
+fn fill_slots(
+    scan: &Scan,
+    kernel: &Kernel,
+    slot: &[usize],
+    pairs: &mut [Pair],
+    range: &mut [(u32, u32)],
+    counts: &mut [usize],
+    c0: usize,
+) -> usize {
+    let nc = counts.len();
+    if nc == 1 {
+        counts[0] = fill_chunk(scan, kernel, c0 * CHUNK, slot[c0], pairs, range);
+        return (counts[0] > pairs.len()) as usize;
+    }
+    let mid = nc / 2;
+    let (pa, pb) = pairs.split_at_mut(slot[c0 + mid] - slot[c0]);
+    let (ra, rb) = range.split_at_mut(mid * CHUNK);
+    let (ca, cb) = counts.split_at_mut(mid);
+    let (a, b) = rayon::join(
+        || fill_slots(scan, kernel, slot, pa, ra, ca, c0),
+        || fill_slots(scan, kernel, slot, pb, rb, cb, c0 + mid),
+    );
+    a + b
+}
+
+/// Fills the pairs of queries `first..first + range.len()` into `out` (which starts at
+/// `start` in the pair buffer) and returns how many there are; past the end of `out` it
+/// only counts, and the caller redoes the chunk in a larger slot.
+fn fill_chunk(
+    scan: &Scan,
+    kernel: &Kernel,
+    first: usize,
+    start: usize,
+    out: &mut [Pair],
+    range: &mut [(u32, u32)],
+) -> usize {
+    let cap = out.len();
+    let mut k = 0usize;
+    for (q, rg) in range.iter_mut().enumerate() {
+        let k0 = k;
+        // Every candidate is written and the cursor moves only for those inside the support:
+        // no branch on the distance test, which fails for about half the candidates. `w`
+        // holds r² until the kernel pass below.
+        scan.visit(first + q, &mut |j, rx, ry, r2, inside| {
+            if k < cap {
+                out[k] = Pair { j: j as u32, rx, ry, w: r2, fg: 0.0 };
+            }
+            k += inside as usize;
+        });
+        for p in &mut out[k0.min(cap)..k.min(cap)] {
+            (p.w, p.fg) = kernel.w_and_grad_over_r(p.w.sqrt());
+        }
+        *rg = ((start + k0) as u32, (start + k) as u32);
+    }
+    k
+}
+
+/// What a query needs to scan the 5×5 block of cells around a particle. The visitor is a
 /// generic parameter, so the per-candidate callback is inlined in both passes of `build`.
 struct Scan<'a> {
     g: Grid,
@@ -196,23 +301,25 @@ struct Scan<'a> {
 }
 
 impl Scan<'_> {
-    /// Calls `f(j, rx, ry, r²)` for every particle j within the support of particle i.
+    /// Calls `f(j, rx, ry, r², inside)` for every candidate j of particle i (the particles of
+    /// the cell block around it), `inside` telling whether j is within the support.
     #[inline(always)]
-    fn visit<F: FnMut(usize, f64, f64, f64)>(&self, i: usize, f: &mut F) {
+    fn visit<F: FnMut(usize, f64, f64, f64, bool)>(&self, i: usize, f: &mut F) {
         let g = &self.g;
         let p = self.pos[i];
         let (cx, cy) = g.coords(&p);
-        for dy in -1i64..=1 {
+        let m = CELLS_PER_SUPPORT;
+        for dy in -m..=m {
             let Some(yy) = g.neighbour_index(cy as i64 + dy, g.ny, g.wrap_y) else {
                 continue;
             };
             let row = yy * g.nx;
-            let (lo, hi) = (cx as i64 - 1, cx as i64 + 1);
+            let (lo, hi) = (cx as i64 - m, cx as i64 + m);
             if !g.wrap_x || (lo >= 0 && hi < g.nx as i64) {
                 let (lo, hi) = (lo.max(0) as usize, (hi as usize).min(g.nx - 1));
                 self.run(p, row + lo, row + hi, f);
             } else {
-                for dx in -1i64..=1 {
+                for dx in -m..=m {
                     if let Some(xx) = g.neighbour_index(cx as i64 + dx, g.nx, true) {
                         self.run(p, row + xx, row + xx, f);
                     }
@@ -223,43 +330,24 @@ impl Scan<'_> {
 
     /// The particles of cells c0..=c1, which are contiguous in cell order.
     #[inline(always)]
-    fn run<F: FnMut(usize, f64, f64, f64)>(&self, p: [f64; 2], c0: usize, c1: usize, f: &mut F) {
+    fn run<F: FnMut(usize, f64, f64, f64, bool)>(&self, p: [f64; 2], c0: usize, c1: usize, f: &mut F) {
         let (k0, k1) = (self.cell_start[c0] as usize, self.cell_start[c1 + 1] as usize);
         for (&j, q) in self.sorted[k0..k1].iter().zip(&self.spos[k0..k1]) {
             let rx = min_image(p[0] - q[0], self.px);
             let ry = min_image(p[1] - q[1], self.py);
             let r2 = rx * rx + ry * ry;
-            if r2 < self.s2 {
-                f(j as usize, rx, ry, r2);
-            }
+            f(j as usize, rx, ry, r2, r2 < self.s2);
         }
     }
 }
 
-/// Runs `f(i, slice_i)` in parallel over the per-particle slices `offsets[i]..offsets[i+1]`.
-pub(crate) fn par_fill<T: Send, F: Fn(usize, &mut [T]) + Sync>(buf: &mut [T], offsets: &[usize], f: F) {
-    fn rec<T: Send, F: Fn(usize, &mut [T]) + Sync>(buf: &mut [T], offsets: &[usize], lo: usize, hi: usize, f: &F) {
-        if hi - lo <= 256 {
-            let mut rest = buf;
-            for i in lo..hi {
-                let len = offsets[i + 1] - offsets[i];
-                let (head, tail) = rest.split_at_mut(len);
-                f(i, head);
-                rest = tail;
-            }
-            return;
-        }
-        let mid = (lo + hi) / 2;
-        let (a, b) = buf.split_at_mut(offsets[mid] - offsets[lo]);
-        rayon::join(|| rec(a, offsets, lo, mid, f), || rec(b, offsets, mid, hi, f));
-    }
-    let n = offsets.len() - 1;
-    if n > 0 {
-        rec(buf, offsets, 0, n, &f);
-    }
-}
+/// Cells per kernel support: a query scans the (2m+1)² block around its cell. With m = 2 the
+/// block covers 25h² against 36h² for m = 1, so a third fewer candidates are tested, for five
+/// contiguous runs of memory per query instead of three.
+const CELLS_PER_SUPPORT: i64 = 2;
 
 fn make_grid(pos: &[[f64; 2]], support: f64, px: Option<Periodic>, py: Option<Periodic>) -> Grid {
+    let cell = support / CELLS_PER_SUPPORT as f64;
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for p in pos {
         xmin = xmin.min(p[0]);
@@ -272,17 +360,17 @@ fn make_grid(pos: &[[f64; 2]], support: f64, px: Option<Periodic>, py: Option<Pe
     }
     let axis = |lo: f64, hi: f64, p: Option<Periodic>| -> (f64, f64, usize, bool) {
         match p {
-            // A periodic side needs at least three cells, else a wrapped neighbour cell would
+            // A periodic side needs at least 2m + 1 cells, else a wrapped neighbour cell would
             // be visited twice.
             Some(p) => {
                 let l = p.hi - p.lo;
-                let n = ((l / support).floor() as usize).max(1);
-                assert!(n >= 3, "periodic length {l} m must be at least 3 kernel supports");
+                assert!(l >= 3.0 * support, "periodic length {l} m must be at least 3 kernel supports");
+                let n = ((l / cell).floor() as usize).max(1);
                 (p.lo, l / n as f64, n, true)
             }
             None => {
-                let n = (((hi - lo) / support).floor() as usize + 1).max(1);
-                (lo, support, n, false)
+                let n = (((hi - lo) / cell).floor() as usize + 1).max(1);
+                (lo, cell, n, false)
             }
         }
     };
@@ -359,6 +447,42 @@ mod tests {
                 for p in nl.of(i) {
                     let q = pos[p.j as usize];
                     assert!((min_image(pos[i][0] - q[0], px) - p.rx).abs() < 1e-15);
+                }
+            }
+        }
+    }
+
+    /// Rebuilds into the slots of an earlier build: counts that grow past a slot's slack
+    /// (a compressed cloud) take the redo path, counts that shrink leave gaps.
+    #[test]
+    fn rebuilds_match_brute_force_as_counts_grow_and_shrink() {
+        let mut seed = 987u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let base: Vec<[f64; 2]> = (0..1500).map(|_| [rnd(), rnd()]).collect();
+        let k = Kernel::new(KernelKind::WendlandC2, 0.02);
+        let mut nl = NeighbourList::new();
+        // The second cloud squeezes the left half of the queries only, so some chunks
+        // overflow while others keep their slots.
+        let squeeze = |f: f64| -> Vec<[f64; 2]> {
+            base.iter().enumerate().map(|(i, p)| if i < 500 { [p[0] * f, p[1] * f] } else { *p }).collect()
+        };
+        nl.build(&base, 0, &k, None, None);
+        assert_eq!(nl.queries(), 0);
+        for pos in [squeeze(1.0), squeeze(0.5), squeeze(1.0), squeeze(0.3)] {
+            nl.build(&pos, 1000, &k, None, None);
+            assert_eq!(nl.queries(), 1000);
+            for i in 0..1000 {
+                let mut got: Vec<u32> = nl.of(i).iter().map(|p| p.j).collect();
+                got.sort();
+                assert_eq!(got, brute(&pos, i, k.support(), None), "particle {i}");
+                for p in nl.of(i) {
+                    let q = pos[p.j as usize];
+                    assert!((pos[i][0] - q[0] - p.rx).abs() < 1e-15 && (pos[i][1] - q[1] - p.ry).abs() < 1e-15);
+                    let r = p.r2().sqrt();
+                    assert!((p.w - k.w(r)).abs() <= 1e-12 * k.w0());
                 }
             }
         }

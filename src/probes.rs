@@ -4,6 +4,7 @@
 use crate::kernel::Kernel;
 use crate::particles::{Particles, SurfaceFlag};
 use crate::scene::FrontProbe;
+use rayon::prelude::*;
 
 /// Kernel-interpolated fluid fraction φ(x) = Σ_f V_f W(x − x_f) over fluid particles: ≈ 1
 /// inside the fluid, ≈ ½ on its surface, 0 outside the support of every particle.
@@ -125,29 +126,81 @@ pub fn pressure_at(parts: &Particles, k: &Kernel, x: [f64; 2]) -> Option<f64> {
 }
 
 /// Run-up on a boundary: the highest y of a fluid particle within 1.5·dx of any of the given
-/// boundary particles (those of one solid).
+/// boundary particles (those of one solid). The solid's particles are binned in cells of
+/// 1.5·dx, so a fluid particle is tested against the 3×3 cells around it, and particles
+/// outside the solid's bounding box (grown by 1.5·dx) are not tested at all.
 pub fn runup(parts: &Particles, dx: f64, walls: &[u32]) -> Option<f64> {
-    let mut best: Option<f64> = None;
-    let r2 = (1.5 * dx).powi(2);
-    for i in 0..parts.nf {
-        let p = parts.pos[i];
-        if best.is_some_and(|b| p[1] <= b) {
-            continue;
-        }
-        if walls.iter().any(|&w| {
-            let q = parts.pos[w as usize];
-            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) < r2
-        }) {
-            best = Some(p[1]);
+    if walls.is_empty() {
+        return None;
+    }
+    let reach = 1.5 * dx;
+    let r2 = reach * reach;
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for &w in walls {
+        let q = parts.pos[w as usize];
+        for d in 0..2 {
+            lo[d] = lo[d].min(q[d]);
+            hi[d] = hi[d].max(q[d]);
         }
     }
-    best
+    let cell = |p: [f64; 2]| (((p[0] - lo[0]) / reach).floor() as i64, ((p[1] - lo[1]) / reach).floor() as i64);
+    let mut bins: Vec<((i64, i64), [f64; 2])> =
+        walls.iter().map(|&w| (cell(parts.pos[w as usize]), parts.pos[w as usize])).collect();
+    bins.sort_unstable_by_key(|b| b.0);
+    let near = |p: [f64; 2]| -> bool {
+        if p[0] < lo[0] - reach || p[0] > hi[0] + reach || p[1] < lo[1] - reach || p[1] > hi[1] + reach {
+            return false;
+        }
+        let (cx, cy) = cell(p);
+        (-1..=1).any(|ey| {
+            (-1..=1).any(|ex| {
+                let c = (cx + ex, cy + ey);
+                let start = bins.partition_point(|b| b.0 < c);
+                bins[start..]
+                    .iter()
+                    .take_while(|b| b.0 == c)
+                    .any(|b| (p[0] - b.1[0]).powi(2) + (p[1] - b.1[1]).powi(2) < r2)
+            })
+        })
+    };
+    // A maximum is exact in any order, so the parallel reduction is deterministic.
+    parts.pos[..parts.nf].par_iter().filter(|&&p| near(p)).map(|p| p[1]).reduce_with(f64::max)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::kernel::KernelKind;
+
+    /// The binned run-up equals the brute-force search: highest fluid particle within 1.5 dx
+    /// of any particle of the solid.
+    #[test]
+    fn runup_matches_brute_force() {
+        let dx = 0.02;
+        let mut parts = column(dx, 1.0, 0.6);
+        let nf = parts.nf;
+        // A 15° slope of boundary particles from (0.6, 0.2) upwards, inside and above the water.
+        let walls: Vec<u32> = (0..60)
+            .map(|k| {
+                let s = k as f64 * dx;
+                parts.pos.push([0.6 + s * 15f64.to_radians().cos(), 0.2 + s * 15f64.to_radians().sin()]);
+                (nf + k) as u32
+            })
+            .collect();
+        let r2 = (1.5 * dx) * (1.5 * dx);
+        let brute = (0..nf)
+            .filter(|&i| {
+                walls.iter().any(|&w| {
+                    let (p, q) = (parts.pos[i], parts.pos[w as usize]);
+                    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) < r2
+                })
+            })
+            .map(|i| parts.pos[i][1])
+            .fold(None, |m: Option<f64>, y| Some(m.map_or(y, |m| m.max(y))));
+        assert!(brute.is_some());
+        assert_eq!(runup(&parts, dx, &walls), brute);
+        assert_eq!(runup(&parts, dx, &[]), None);
+    }
 
     fn column(dx: f64, w: f64, hgt: f64) -> Particles {
         let mut pos = vec![];

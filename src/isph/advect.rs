@@ -79,12 +79,13 @@ impl Solver {
         let nf = parts.nf;
         let (trigger, gap) = (0.1 * self.cfg.dx, 0.25 * self.cfg.dx);
         let (pos, vel) = (&mut parts.pos[..nf], &mut parts.vel[..nf]);
+        let boxes: Vec<Vec<([f64; 2], [f64; 2])>> = solids.iter().map(|g| g.part_boxes()).collect();
         pos.par_iter_mut()
             .zip(vel.par_iter_mut())
             .map(|(x, u)| {
                 let mut moved = 0;
                 for (k, g) in solids.iter().enumerate() {
-                    if !g.contains(*x, -trigger) {
+                    if !g.contains_in(&boxes[k], *x, -trigger) {
                         continue;
                     }
                     let mut best: Option<(f64, usize)> = None;

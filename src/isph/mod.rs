@@ -170,7 +170,12 @@ pub(crate) struct Workspace {
     pub amg_age: usize,
     pub amg_base_iterations: usize,
     pub unknown_of: Vec<u32>,
-    pub row_len: Vec<usize>,
+    /// Per unknown, where its row's scratch slot starts in `row_entries` (n + 1 entries).
+    pub slot_ptr: Vec<usize>,
+    /// PPE rows (column, value) before compaction into CSR.
+    pub row_entries: Vec<(u32, f64)>,
+    /// Per unknown: its row's length and right-hand side.
+    pub row_info: Vec<(u32, f64)>,
     pub acc: Vec<[f64; 2]>,
     pub rho_star: Vec<f64>,
     pub scratch2: Vec<[f64; 2]>,

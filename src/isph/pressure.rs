@@ -9,7 +9,6 @@
 
 use super::Solver;
 use crate::linsolve::{jacobi_relax, SolveInfo};
-use crate::neighbours::par_fill;
 use crate::particles::{Particles, SurfaceFlag};
 use crate::scene::Scheme;
 use rayon::prelude::*;
@@ -99,90 +98,86 @@ impl Solver {
         let (unknown, unknown_of) = (&ws.unknown, &ws.unknown_of);
         let nl = &self.nl;
         let rho = &ws.rho_star;
-        // Row lengths: the diagonal plus one entry per unknown fluid neighbour.
-        ws.row_len.resize(n, 0);
-        ws.row_len.par_iter_mut().enumerate().for_each(|(r, len)| {
+        // One pass builds each row (diagonal, unknown neighbours, and the right-hand side
+        // with the known Dirichlet neighbours moved over) into a scratch slot as long as the
+        // particle's pair list, which bounds the row (the self pair hosts the diagonal).
+        // A compaction then packs the rows into CSR.
+        ws.slot_ptr.resize(n + 1, 0);
+        ws.slot_ptr[0] = 0;
+        for (r, &i) in unknown_of.iter().enumerate() {
+            ws.slot_ptr[r + 1] = ws.slot_ptr[r] + nl.of(i as usize).len();
+        }
+        ws.row_entries.resize(ws.slot_ptr[n], (0, 0.0));
+        ws.row_info.resize(n, (0, 0.0));
+        ws.x.resize(n, 0.0);
+        let (rhs_full, p_old) = (&ws.rhs, &parts.p);
+        // Known surface pressures move to the right-hand side: a_ij P_j for Dirichlet j.
+        let p_dir = |j: usize| if pinned && j == 0 { 0.0 } else { p_old[j] };
+        par_rows(&mut ws.row_entries, &mut ws.row_info, &ws.slot_ptr, |r, out, info| {
             let i = unknown_of[r] as usize;
-            *len = 1 + nl
-                .of(i)
-                .iter()
-                .filter(|p| (p.j as usize) < nf && p.j as usize != i && unknown[p.j as usize] != u32::MAX)
-                .count();
+            let (mut diag, mut b, mut k, mut at) = (0.0, rhs_full[i], 0, 0);
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                // The diagonal takes the self pair's place: the pairs come in cell order,
+                // which the fluid's numbering follows, so the row is then nearly sorted.
+                if j == i {
+                    at = k;
+                    k += 1;
+                    continue;
+                }
+                // Walls are Neumann: they add to neither diagonal nor off-diagonal.
+                if j >= nf {
+                    continue;
+                }
+                let s = rho[i] + rho[j];
+                let r2 = p.r2();
+                let aij = -8.0 * m * r2 * p.fg / (s * s * (r2 + eta2));
+                diag += aij;
+                if unknown[j] != u32::MAX {
+                    out[k] = (unknown[j], -aij);
+                    k += 1;
+                } else {
+                    b += aij * p_dir(j);
+                }
+            }
+            out[at] = (r as u32, diag);
+            // Sorted columns: insertion sort, nearly linear here.
+            let row = &mut out[..k];
+            for a in 1..row.len() {
+                let mut c = a;
+                while c > 0 && row[c - 1].0 > row[c].0 {
+                    row.swap(c - 1, c);
+                    c -= 1;
+                }
+            }
+            *info = (k as u32, b);
         });
         let a = &mut self.matrix;
         a.nrows = n;
         a.row_ptr.resize(n + 1, 0);
         a.row_ptr[0] = 0;
         for r in 0..n {
-            a.row_ptr[r + 1] = a.row_ptr[r] + ws.row_len[r];
+            a.row_ptr[r + 1] = a.row_ptr[r] + ws.row_info[r].0 as usize;
         }
         let nnz = a.row_ptr[n];
         a.col_idx.resize(nnz, 0);
         a.values.resize(nnz, 0.0);
-        // Fill (col, value) pairs per row through one buffer of tuples, then split.
-        ws.scratch2.resize(nnz, [0.0; 2]);
-        par_fill(&mut ws.scratch2, &a.row_ptr, |r, out| {
-            let i = unknown_of[r] as usize;
-            let mut diag = 0.0;
-            let mut k = 1;
-            for p in nl.of(i) {
-                let j = p.j as usize;
-                if j == i {
-                    continue;
-                }
-                let rj = if j < nf { rho[j] } else { rho[i] };
-                let s = rho[i] + rj;
-                let aij = -8.0 * m / (s * s) * (p.r2() * p.fg) / (p.r2() + eta2);
-                // Walls are Neumann: they add to neither diagonal nor off-diagonal.
-                if j >= nf {
-                    continue;
-                }
-                diag += aij;
-                if unknown[j] != u32::MAX {
-                    out[k] = [unknown[j] as f64, -aij];
-                    k += 1;
-                }
+        let (entries, slot_ptr) = (&ws.row_entries, &ws.slot_ptr);
+        par_rows2(&mut a.col_idx, &mut a.values, &a.row_ptr, |r, cols, vals| {
+            for (k, e) in entries[slot_ptr[r]..].iter().take(cols.len()).enumerate() {
+                cols[k] = e.0;
+                vals[k] = e.1;
             }
-            out[0] = [r as f64, diag];
-            // Sorted columns: insertion sort, rows are short.
-            for a in 1..out.len() {
-                let mut b = a;
-                while b > 0 && out[b - 1][0] > out[b][0] {
-                    out.swap(b - 1, b);
-                    b -= 1;
-                }
-            }
-        });
-        a.col_idx.par_iter_mut().zip(a.values.par_iter_mut()).zip(ws.scratch2.par_iter()).for_each(|((c, v), t)| {
-            *c = t[0] as u32;
-            *v = t[1];
         });
         // Right-hand side on the unknowns; the warm start is the previous pressure.
-        ws.x.resize(n, 0.0);
-        let rhs_full = &ws.rhs;
-        ws.scratch2.resize(n, [0.0; 2]);
-        let p_old = &parts.p;
-        // Known surface pressures move to the right-hand side: a_ij P_j for Dirichlet j.
-        let p_dir = |j: usize| if pinned && j == 0 { 0.0 } else { p_old[j] };
-        ws.scratch2.par_iter_mut().enumerate().for_each(|(r, t)| {
-            let i = unknown_of[r] as usize;
-            let mut b = rhs_full[i];
-            for q in nl.of(i) {
-                let j = q.j as usize;
-                if j < nf && j != i && unknown[j] == u32::MAX {
-                    let s = rho[i] + rho[j];
-                    let aij = -8.0 * m / (s * s) * (q.r2() * q.fg) / (q.r2() + eta2);
-                    b += aij * p_dir(j);
-                }
-            }
-            *t = [b, p_old[i]];
-        });
+        ws.rhs_u.clear();
+        ws.rhs_u.extend(ws.row_info.iter().map(|t| t.1));
+        ws.x.iter_mut().zip(unknown_of.iter()).for_each(|(x, &i)| *x = p_old[i as usize]);
         if pinned {
             // The pinned row's equation holds automatically once Σb = 0 (A·1 = 0).
-            let mean = ws.scratch2.iter().map(|t| t[0]).sum::<f64>() / n.max(1) as f64;
-            ws.scratch2.iter_mut().for_each(|t| t[0] -= mean);
+            let mean = ws.rhs_u.iter().sum::<f64>() / n.max(1) as f64;
+            ws.rhs_u.iter_mut().for_each(|b| *b -= mean);
         }
-        ws.x.iter_mut().zip(ws.scratch2.iter()).for_each(|(x, t)| *x = t[1]);
         n
     }
 
@@ -191,8 +186,6 @@ impl Solver {
     pub(crate) fn solve_ppe(&mut self, parts: &mut Particles) -> Result<SolveInfo, String> {
         let n = self.ws.unknown_of.len();
         let ws = &mut self.ws;
-        ws.rhs_u.clear();
-        ws.rhs_u.extend(ws.scratch2[..n].iter().map(|t| t[0]));
         if let Some(dir) = &self.dump_ppe {
             if self.steps.is_multiple_of(50) {
                 let _ = dump_system(&dir.join(format!("ppe_{:06}.txt", self.steps)), &self.matrix, &ws.rhs_u, &ws.x);
@@ -249,4 +242,77 @@ fn dump_system(path: &std::path::Path, a: &crate::linsolve::CsrMatrix, b: &[f64]
     line(&mut w, a.values.iter().map(|v| format!("{v:e}")).collect())?;
     line(&mut w, b.iter().map(|v| format!("{v:e}")).collect())?;
     line(&mut w, x.iter().map(|v| format!("{v:e}")).collect())
+}
+
+/// Rows per sequential leaf of `par_rows` and `par_rows2`.
+const LEAF_ROWS: usize = 256;
+
+/// Runs `f(r, buf_r, &mut per_row[r])` in parallel, buf_r being `buf[offsets[r]..offsets[r+1]]`.
+fn par_rows<A: Send, E: Send, F: Fn(usize, &mut [A], &mut E) + Sync>(
+    buf: &mut [A],
+    per_row: &mut [E],
+    offsets: &[usize],
+    f: F,
+) {
+    fn rec<A: Send, E: Send, F: Fn(usize, &mut [A], &mut E) + Sync>(
+        buf: &mut [A],
+        per_row: &mut [E],
+        offsets: &[usize],
+        lo: usize,
+        f: &F,
+    ) {
+        let n = per_row.len();
+        if n <= LEAF_ROWS {
+            let mut rest = buf;
+            for (k, e) in per_row.iter_mut().enumerate() {
+                let r = lo + k;
+                let (head, tail) = rest.split_at_mut(offsets[r + 1] - offsets[r]);
+                f(r, head, e);
+                rest = tail;
+            }
+            return;
+        }
+        let mid = n / 2;
+        let (ba, bb) = buf.split_at_mut(offsets[lo + mid] - offsets[lo]);
+        let (ea, eb) = per_row.split_at_mut(mid);
+        rayon::join(|| rec(ba, ea, offsets, lo, f), || rec(bb, eb, offsets, lo + mid, f));
+    }
+    rec(buf, per_row, offsets, 0, &f);
+}
+
+/// Runs `f(r, a_r, b_r)` in parallel, a_r and b_r being the slices `offsets[r]..offsets[r+1]`
+/// of `a` and `b`.
+fn par_rows2<A: Send, B: Send, F: Fn(usize, &mut [A], &mut [B]) + Sync>(
+    a: &mut [A],
+    b: &mut [B],
+    offsets: &[usize],
+    f: F,
+) {
+    fn rec<A: Send, B: Send, F: Fn(usize, &mut [A], &mut [B]) + Sync>(
+        a: &mut [A],
+        b: &mut [B],
+        offsets: &[usize],
+        lo: usize,
+        hi: usize,
+        f: &F,
+    ) {
+        if hi - lo <= LEAF_ROWS {
+            let (mut ra, mut rb) = (a, b);
+            for r in lo..hi {
+                let len = offsets[r + 1] - offsets[r];
+                let (ha, ta) = ra.split_at_mut(len);
+                let (hb, tb) = rb.split_at_mut(len);
+                f(r, ha, hb);
+                (ra, rb) = (ta, tb);
+            }
+            return;
+        }
+        let mid = (lo + hi) / 2;
+        let cut = offsets[mid] - offsets[lo];
+        let (aa, ab) = a.split_at_mut(cut);
+        let (ba, bb) = b.split_at_mut(cut);
+        rayon::join(|| rec(aa, ba, offsets, lo, mid, f), || rec(ab, bb, offsets, mid, hi, f));
+    }
+    let n = offsets.len() - 1;
+    rec(a, b, offsets, 0, n, &f);
 }

@@ -157,14 +157,29 @@ fn polyline(pts: &[[f64; 2]], t: f64) -> SolidGeometry {
 impl SolidGeometry {
     /// Whether `q` is inside the solid, more than `eps` from its surface.
     pub fn contains(&self, q: [f64; 2], eps: f64) -> bool {
-        // A bounding-box test first: most queries are far from most parts.
+        self.contains_in(&self.part_boxes(), q, eps)
+    }
+
+    /// Bounding box (lower, upper corner) of each convex part, for `contains_in`.
+    pub fn part_boxes(&self) -> Vec<([f64; 2], [f64; 2])> {
+        self.parts
+            .iter()
+            .map(|part| {
+                let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+                for p in part {
+                    lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                    hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+                }
+                (lo, hi)
+            })
+            .collect()
+    }
+
+    /// `contains` with the parts' bounding boxes (`part_boxes`) computed once by the caller:
+    /// most queries are far from most parts, and the box test rejects them.
+    pub fn contains_in(&self, boxes: &[([f64; 2], [f64; 2])], q: [f64; 2], eps: f64) -> bool {
         let m = (-eps).max(0.0);
-        self.parts.iter().any(|part| {
-            let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-            for p in part {
-                lo = [lo[0].min(p[0]), lo[1].min(p[1])];
-                hi = [hi[0].max(p[0]), hi[1].max(p[1])];
-            }
+        self.parts.iter().zip(boxes).any(|(part, (lo, hi))| {
             q[0] >= lo[0] - m && q[0] <= hi[0] + m && q[1] >= lo[1] - m && q[1] <= hi[1] + m && in_convex(part, q, eps)
         })
     }

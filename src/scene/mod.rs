@@ -354,12 +354,16 @@ impl Default for PaperOptions {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimeOptions {
-    /// dt ≤ cfl · h / V_max (V_max includes the bodies).
+    /// dt ≤ cfl · h / V_max (V_max includes the bodies). The default 0.35 is the largest
+    /// value at which the Heinrich submarine's gauges no longer change with dt: its 4 m crest
+    /// is 0.116, 0.109 and 0.115 m at 0.125, 0.25 and 0.35, and 0.139 m at 0.5 (VALIDATION.md).
+    /// Dam-break fronts are the same up to 0.5.
     pub cfl: f64,
     /// dt ≤ force · sqrt(h / |a|_max).
     pub force: f64,
     /// dt ≤ viscous · h² / ν.
     pub viscous: f64,
+    /// Upper bound on dt (s), which binds only while the flow is nearly at rest.
     pub dt_max: f64,
     /// Below this the run is declared unstable.
     pub dt_min: f64,
@@ -374,10 +378,10 @@ pub struct TimeOptions {
 impl Default for TimeOptions {
     fn default() -> Self {
         TimeOptions {
-            cfl: 0.25,
+            cfl: 0.35,
             force: 0.25,
             viscous: 0.125,
-            dt_max: 2.0e-3,
+            dt_max: 4.0e-3,
             dt_min: 1.0e-8,
             body_dx_fraction: 0.1,
             body_substeps: 4,
