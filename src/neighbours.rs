@@ -428,14 +428,18 @@ mod tests {
         v
     }
 
-    #[test]
-    fn matches_brute_force_with_and_without_periodicity() {
-        let mut seed = 12345u64;
+    /// `n` points uniform in [0, 1) × [0, height) from a fixed linear congruential sequence.
+    fn random_points(n: usize, mut seed: u64, height: f64) -> Vec<[f64; 2]> {
         let mut rnd = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        let pos: Vec<[f64; 2]> = (0..600).map(|_| [rnd(), 0.5 * rnd()]).collect();
+        (0..n).map(|_| [rnd(), height * rnd()]).collect()
+    }
+
+    #[test]
+    fn matches_brute_force_with_and_without_periodicity() {
+        let pos = random_points(600, 12345, 0.5);
         let k = Kernel::new(KernelKind::CubicSpline, 0.03);
         for px in [None, Some(Periodic { lo: 0.0, hi: 1.0 })] {
             let mut nl = NeighbourList::new();
@@ -456,12 +460,7 @@ mod tests {
     /// (a compressed cloud) take the redo path, counts that shrink leave gaps.
     #[test]
     fn rebuilds_match_brute_force_as_counts_grow_and_shrink() {
-        let mut seed = 987u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let base: Vec<[f64; 2]> = (0..1500).map(|_| [rnd(), rnd()]).collect();
+        let base = random_points(1500, 987, 1.0);
         let k = Kernel::new(KernelKind::WendlandC2, 0.02);
         let mut nl = NeighbourList::new();
         // The second cloud squeezes the left half of the queries only, so some chunks
