@@ -2,9 +2,9 @@
 //!
 //! Particles are binned by a counting sort on their cell index, then every fluid particle
 //! scans the 5×5 block of cells around its own. The result is a list of pairs per fluid
-//! particle that carries, per pair, the offset r_ij = r_i − r_j (minimum image across periodic sides), the
-//! distance, W_ij and the gradient factor, so that every later stage reads kernel values
-//! instead of recomputing them. The list is rebuilt once per time step into reused buffers.
+//! particle that carries, per pair, the offset r_ij = r_i − r_j (minimum image across periodic
+//! sides), W_ij and the gradient factor, so that every later stage reads kernel values instead
+//! of recomputing them. The list is rebuilt once per time step into reused buffers.
 
 use crate::kernel::Kernel;
 use rayon::prelude::*;
