@@ -164,7 +164,7 @@ pub(crate) struct Workspace {
     /// `unknown` of the previous step, and per unknown its index then (u32::MAX if new).
     pub unknown_prev: Vec<u32>,
     pub old_of_new: Vec<u32>,
-    /// The fluid was renumbered this step (unknowns cannot be matched with the last step's).
+    /// The fluid was renumbered this step: unknowns are matched with the last step's through `perm`.
     pub reordered: bool,
     /// Steps the AMG hierarchy has been kept, and the iterations right after its build.
     pub amg_age: usize,

@@ -91,10 +91,15 @@ impl Solver {
         }
         let n = ws.unknown_of.len();
         // Where each unknown was last step, so the AMG hierarchy can be kept (`solve_ppe`).
-        let prev_ok = ws.unknown_prev.len() == nf && !ws.reordered;
+        // After a renumbering, particle i was particle perm[i] last step.
+        let prev_ok = ws.unknown_prev.len() == nf && (!ws.reordered || ws.perm.len() == nf);
         ws.old_of_new.clear();
-        ws.old_of_new
-            .extend(ws.unknown_of.iter().map(|&i| if prev_ok { ws.unknown_prev[i as usize] } else { u32::MAX }));
+        let (prev, perm, reordered) = (&ws.unknown_prev, &ws.perm, ws.reordered);
+        ws.old_of_new.extend(ws.unknown_of.iter().map(|&i| match (prev_ok, reordered) {
+            (false, _) => u32::MAX,
+            (true, false) => prev[i as usize],
+            (true, true) => prev[perm[i as usize] as usize],
+        }));
         let (unknown, unknown_of) = (&ws.unknown, &ws.unknown_of);
         let nl = &self.nl;
         let rho = &ws.rho_star;
@@ -197,12 +202,11 @@ impl Solver {
             let p = &self.cfg.paper;
             jacobi_relax(&self.matrix, &ws.rhs_u, &mut ws.x, p.jacobi_omega, p.jacobi_sweeps, self.cfg.solve.tol)
         } else {
-            // The AMG hierarchy is rebuilt only every `reuse_steps` steps, after a
-            // renumbering of the fluid, or once the iterations have grown by `reuse_growth`;
-            // in between it is retargeted at the new matrix (`AmgHierarchy::retarget`).
+            // The AMG hierarchy is rebuilt only every `reuse_steps` steps or once the
+            // iterations have grown by `reuse_growth`; in between (across renumberings of the
+            // fluid too) it is retargeted at the new matrix (`AmgHierarchy::retarget`).
             let amg = &self.cfg.solve.amg;
-            let keep = !ws.reordered
-                && ws.amg_age + 1 < amg.reuse_steps
+            let keep = ws.amg_age + 1 < amg.reuse_steps
                 && (self.psolver.last_info().iterations as f64) <= amg.reuse_growth * ws.amg_base_iterations as f64;
             let old = keep.then_some(&ws.old_of_new[..]);
             let info = self

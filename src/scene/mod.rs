@@ -280,9 +280,15 @@ pub struct ModifiedOptions {
     pub shifting: f64,
     /// Cap on one step's shift, in units of dx.
     pub shift_cap: f64,
-    /// Density-invariance term α·(ρ0 − ρ_sum)/(ρ0 dt²) added to the PPE source (0 = off).
-    /// The default 0.01 stops the slow volume drift of a purely divergence-free projection
-    /// (a 1 m still tank rises 1 cm in 2 s without it).
+    /// Density-invariance term α·(ρ0 − ρ_sum)/(ρ0 dt²) added to the PPE source (0 = off):
+    /// each step it removes about the fraction α of the density error that the
+    /// divergence-free projection lets build up. With the former default 0.01 the water over
+    /// the stopped Heinrich block thinned to 0.9 ρ0, the channel gained about 0.05 m² of water
+    /// by 2 s, and the 8 and 12 m gauges rose by 5 cm before the first wave could reach
+    /// them; the force limit, set by the resulting pressure noise, then cut dt. The default
+    /// 0.05 removes most of that. 0.1 removes a little more but makes the corner of a free
+    /// surface and a wall circulate at 0.18 m/s where the lattice leaves a gap at the wall
+    /// (VALIDATION.md, "Density invariance").
     pub density_invariance: f64,
     /// Apply the density term also to particles with no interior fluid neighbour (in films
     /// one or two particles thick); see `isph::correct::ppe_source_modified`.
@@ -308,7 +314,7 @@ impl Default for ModifiedOptions {
             kernel_correction: true,
             shifting: 2.0,
             shift_cap: 0.1,
-            density_invariance: 0.01,
+            density_invariance: 0.05,
             density_invariance_in_films: false,
             xsph: 0.0,
             no_slip: true,

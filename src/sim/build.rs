@@ -250,3 +250,45 @@ impl Built {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::isph::NoBodies;
+
+    /// The fluid is renumbered in cell order every 25 steps. The PPE must still match each
+    /// unknown with the unknown the same particle was one step earlier, so that the AMG
+    /// hierarchy can be kept across the renumbering (`isph::pressure`).
+    #[test]
+    fn unknowns_are_matched_across_a_renumbering() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/still_water.ron");
+        let loaded = crate::scene::load_scene(&path, &["dx=0.05".into()], None, None).unwrap();
+        let mut b = super::build(&loaded).unwrap();
+        let mut t = 0.0;
+        let mut checked = 0;
+        for _ in 0..27 {
+            let nf = b.parts.nf;
+            let before = b.parts.pos[..nf].to_vec();
+            let prev_of = b.solver.ws.unknown_of.clone();
+            let renumbered = b.solver.steps == 25;
+            t += b.solver.step(&mut b.parts, &mut NoBodies, t).unwrap().dt;
+            let ws = &b.solver.ws;
+            if renumbered {
+                assert!(ws.perm.iter().enumerate().any(|(i, &p)| p as usize != i), "the renumbering moved nothing");
+            }
+            if prev_of.is_empty() {
+                continue;
+            }
+            let mut matched = 0;
+            for (r, &o) in ws.old_of_new.iter().enumerate() {
+                if o != u32::MAX {
+                    // pos0: this step's start, after the renumbering.
+                    assert_eq!(ws.pos0[ws.unknown_of[r] as usize], before[prev_of[o as usize] as usize], "unknown {r}");
+                    matched += 1;
+                }
+            }
+            assert!(matched as f64 >= 0.95 * ws.unknown_of.len() as f64, "{matched} of {}", ws.unknown_of.len());
+            checked += renumbered as usize;
+        }
+        assert_eq!(checked, 1);
+    }
+}
