@@ -97,6 +97,10 @@ enum Cmd {
         shard: Option<String>,
         #[arg(long)]
         quiet: bool,
+        /// Rerun every case, even those finished in OUT with the same scene and version
+        /// (after rebuilding slidewave with other physics, say).
+        #[arg(long)]
+        fresh: bool,
     },
     /// Time a scene at several resolutions (each run a child process); writes bench.csv/bench.md.
     Bench {
@@ -215,11 +219,11 @@ pub fn main() -> anyhow::Result<i32> {
             println!("wrote {}", out.join("sweep.csv").display());
             Ok(0)
         }
-        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet } => {
+        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet, fresh } => {
             let Some(plan) = plan else { bail!("slidewave sweep needs a PLAN file (or `sweep collect`)") };
             let Some(out) = out else { bail!("slidewave sweep needs --out DIR") };
             let shard = shard.as_deref().map(slidewave::sweep::parse_shard).transpose()?;
-            let rep = slidewave::sweep::run_sweep(&plan, &out, jobs.max(1), shard, quiet)?;
+            let rep = slidewave::sweep::run_sweep(&plan, &out, jobs.max(1), shard, quiet, fresh)?;
             Ok(if rep.rows.iter().any(|r| r.status == "error") { 1 } else { 0 })
         }
         Cmd::Bench { scene, dx, repeat, end_time, out } => {

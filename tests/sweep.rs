@@ -101,11 +101,11 @@ fn shards_collected_equal_the_unsharded_sweep() {
     let dir = scratch("shards");
     measure(&dir);
     let p = plan(&dir, "grid_plan.ron", GRID, "");
-    let all = run_sweep(&p, &dir.join("all"), 2, None, true).unwrap();
+    let all = run_sweep(&p, &dir.join("all"), 2, None, true, false).unwrap();
     assert_eq!(all.total_cases, 6);
     assert_eq!(all.rows.len(), 6);
-    let s1 = run_sweep(&p, &dir.join("s1"), 1, Some((1, 2)), true).unwrap();
-    let s2 = run_sweep(&p, &dir.join("s2"), 1, Some((2, 2)), true).unwrap();
+    let s1 = run_sweep(&p, &dir.join("s1"), 1, Some((1, 2)), true, false).unwrap();
+    let s2 = run_sweep(&p, &dir.join("s2"), 1, Some((2, 2)), true, false).unwrap();
     assert_eq!(case_dirs(&dir.join("s1")), ["case_0000", "case_0002", "case_0004"]);
     assert_eq!(s1.rows.len() + s2.rows.len(), 6);
     collect(&[dir.join("s1"), dir.join("s2")], &dir.join("merged")).unwrap();
@@ -143,7 +143,7 @@ fn restart_reruns_only_unfinished_cases() {
     measure(&dir);
     let p = plan(&dir, "grid_plan.ron", GRID, "");
     let out = dir.join("out");
-    let first = run_sweep(&p, &out, 2, None, true).unwrap();
+    let first = run_sweep(&p, &out, 2, None, true, false).unwrap();
     assert_eq!(first.ran.len(), 6);
     let mtime =
         |i: usize| std::fs::metadata(out.join(format!("case_{i:04}/summary.json"))).unwrap().modified().unwrap();
@@ -154,7 +154,7 @@ fn restart_reruns_only_unfinished_cases() {
     let text = std::fs::read_to_string(&s4).unwrap().replace("\"status\": \"ok\"", "\"status\": \"running\"");
     std::fs::write(&s4, text).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(20));
-    let again = run_sweep(&p, &out, 2, None, true).unwrap();
+    let again = run_sweep(&p, &out, 2, None, true, false).unwrap();
     let mut ran = again.ran.clone();
     ran.sort();
     assert_eq!(ran, [1, 4]);
@@ -165,6 +165,26 @@ fn restart_reruns_only_unfinished_cases() {
     for (a, b) in first.rows.iter().zip(&again.rows) {
         assert!(a.agrees_with(b), "{a:?}\n{b:?}");
     }
+    // `fresh` reruns every case.
+    let fresh = run_sweep(&p, &out, 2, None, true, true).unwrap();
+    assert_eq!(fresh.ran.len(), 6);
+    assert!(fresh.reused.is_empty());
+}
+
+/// A case folder finished for another scene (here: the plan's fixed `set` changed, which
+/// changes the scene hash in summary.json) is stale and rerun, not reused.
+#[test]
+fn restart_reruns_cases_of_a_changed_scene() {
+    let dir = scratch("restart_changed");
+    measure(&dir);
+    let out = dir.join("out");
+    let p = plan(&dir, "grid_plan.ron", GRID, "");
+    let first = run_sweep(&p, &out, 2, None, true, false).unwrap();
+    assert_eq!(first.ran.len(), 6);
+    let text = std::fs::read_to_string(&p).unwrap().replace(r#""end_time": "1.0""#, r#""end_time": "0.9""#);
+    std::fs::write(&p, text).unwrap();
+    let again = run_sweep(&p, &out, 2, None, true, false).unwrap();
+    assert_eq!(again.ran.len(), 6, "reused: {:?}", again.reused);
 }
 
 /// Plans with an unknown path, an empty range, an empty value list, a missing data file or
@@ -197,7 +217,7 @@ fn bad_plans_are_refused_before_any_case_runs() {
         }
         std::fs::write(&p, text).unwrap();
         let out = dir.join("out");
-        let e = run_sweep(&p, &out, 1, None, true).expect_err(what).to_string();
+        let e = run_sweep(&p, &out, 1, None, true, false).expect_err(what).to_string();
         assert!(e.contains(needle), "{what}: {e}");
         assert!(case_dirs(&out).is_empty(), "{what}: a case folder was created");
         assert!(tune(&p, &dir.join("tune_out"), true).is_err(), "{what}: tune accepted it");
@@ -226,7 +246,7 @@ fn latin_hypercube_and_several_objectives() {
     );
     let p = dir.join("lhs_plan.ron");
     std::fs::write(&p, text).unwrap();
-    let rep = run_sweep(&p, &dir.join("out"), 2, None, true).unwrap();
+    let rep = run_sweep(&p, &dir.join("out"), 2, None, true, false).unwrap();
     assert_eq!(rep.metric, Metric::Nse);
     let mut strata: Vec<usize> = rep.rows.iter().map(|r| (r.values[0] / 0.1) as usize).collect();
     strata.sort();
@@ -295,7 +315,7 @@ fn heinrich_sweep_ranks_the_reference_first() {
     );
     let p = dir.join("heinrich_plan.ron");
     std::fs::write(&p, text).unwrap();
-    let rep = run_sweep(&p, &dir.join("out"), 2, None, false).unwrap();
+    let rep = run_sweep(&p, &dir.join("out"), 2, None, false, false).unwrap();
     let best = &rep.rows[rep.best.unwrap()];
     assert_eq!(best.values, [140.0, 0.05], "{:?}", rep.rows);
     // A run that fails (coarse runs can blow up at the stopper) ranks after every ok run.

@@ -64,9 +64,17 @@ pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
     Ok((k, n))
 }
 
-/// True when a run folder holds a `summary.json` whose status is finished (`ok`/`failed`).
-pub fn finished(dir: &Path) -> bool {
-    read_summary(dir).is_some_and(|(s, _)| s == "ok" || s == "failed")
+/// True when a run folder holds a `summary.json` whose status is finished (`ok`/`failed`),
+/// written by this version of slidewave for a scene whose hash (file text and overrides) is
+/// `scene_hash`. A case whose scene file or fixed `set` values changed since is not finished.
+pub fn finished(dir: &Path, scene_hash: &str) -> bool {
+    let same_run = || {
+        let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        let version = format!("slidewave {}", env!("CARGO_PKG_VERSION"));
+        Some(v.get("scene_hash")?.as_str()? == scene_hash && v.get("code_version")?.as_str()? == version)
+    };
+    read_summary(dir).is_some_and(|(s, _)| s == "ok" || s == "failed") && same_run() == Some(true)
 }
 
 fn read_summary(dir: &Path) -> Option<(String, f64)> {
@@ -110,8 +118,9 @@ pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> Ca
 
 /// Runs the plan's cases (those of shard `K/N` when given: case index % N == K − 1) into
 /// `out/case_XXXX/` with `jobs` worker threads, each giving its simulations a rayon pool of
-/// max(1, ncpus / jobs) threads (ncpus: `RAYON_NUM_THREADS`, else the CPUs available). Finished cases (a `summary.json` with status `ok` or
-/// `failed`) are not rerun: their rows are rebuilt from their files; unfinished ones are
+/// max(1, ncpus / jobs) threads (ncpus: `RAYON_NUM_THREADS`, else the CPUs available).
+/// Finished cases (see [`finished`]: status `ok` or `failed`, same scene hash and version)
+/// are not rerun unless `fresh`: their rows are rebuilt from their files; the others are
 /// rerun from scratch. Writes `out/plan.json`, `out/sweep.csv` (this shard's rows), prints
 /// the ranking (unless `quiet`) and draws `out/plots/`. The whole plan is validated, and
 /// every case's scene loaded, before anything is written.
@@ -121,11 +130,13 @@ pub fn run_sweep(
     jobs: usize,
     shard: Option<(usize, usize)>,
     quiet: bool,
+    fresh: bool,
 ) -> anyhow::Result<SweepReport> {
     let plan = SweepPlan::load(plan_path)?;
     let cases = plan.cases()?;
+    let mut hashes = Vec::with_capacity(cases.len());
     for (i, c) in cases.iter().enumerate() {
-        plan.load_case(c).with_context(|| format!("case {i}"))?;
+        hashes.push(plan.load_case(c).with_context(|| format!("case {i}"))?.hash);
     }
     if let Some((k, n)) = shard {
         if k == 0 || k > n {
@@ -153,7 +164,8 @@ pub fn run_sweep(
 
     let mine: Vec<usize> = (0..cases.len()).filter(|i| shard.is_none_or(|(k, n)| i % n == k - 1)).collect();
     let dir_of = |i: usize| out.join(table::case_dir_name("case", i, cases.len()));
-    let (reused, todo): (Vec<usize>, Vec<usize>) = mine.iter().partition(|&&i| finished(&dir_of(i)));
+    let (reused, todo): (Vec<usize>, Vec<usize>) =
+        mine.iter().partition(|&&i| !fresh && finished(&dir_of(i), &hashes[i]));
     let mut rows: Vec<CaseRow> =
         reused.iter().map(|&i| row_from_dir(&dir_of(i), i, &cases[i], &plan.objectives)).collect();
     if !quiet {
