@@ -154,8 +154,8 @@ fn taylor_green_converges() {
 }
 
 /// The ladder's target: amplitude within 5 % at 40 per side with the density-invariance term
-/// off. Currently FAILS (+7.5 %; −4.5 % at 80 per side in an earlier build; +4.3 % at 40 with the default
-/// term on, α = 0.05). Kept, ignored, so the gap
+/// off. Currently FAILS (+7.5 %; −4.5 % at 80 per side in an earlier build; +4.1 % at 40 with the default
+/// term on). Kept, ignored, so the gap
 /// stays visible: `cargo test --release --test ladder -- --ignored`.
 #[test]
 #[ignore]

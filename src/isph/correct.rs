@@ -5,12 +5,26 @@ use super::{BodyLoad, Solver};
 use crate::particles::{Owner, Particles, SurfaceFlag};
 use rayon::prelude::*;
 
+/// The density term's coefficient for a step of `dt`: α·min(1, dt/dt_ref), or α when
+/// dt_ref = 0. The term α(ρ0 − ρ)/(ρ0 dt²) removes the fraction α of the density error per
+/// step, so with a fixed α its pressure grows as 1/dt² and the impulse it gives a body as
+/// 1/dt: halving dt doubles the kick. Scaled by dt/dt_ref it relaxes the density over a fixed
+/// time dt_ref/α instead of a fixed number of steps, and its impulse no longer grows as dt
+/// shrinks (at dt_max = dt_ref nothing changes).
+pub(crate) fn density_coefficient(alpha: f64, dt_ref: f64, dt: f64) -> f64 {
+    if dt_ref > 0.0 {
+        alpha * (dt / dt_ref).min(1.0)
+    } else {
+        alpha
+    }
+}
+
 impl Solver {
     /// b_i of the modified scheme, for Σ_j a_ij (P_i − P_j) = b_i:
     /// b_i = −∇·u*_i/dt − α(ρ0 − ρ_sum,i)/(ρ0 dt²) + Σ_w a_iw ρ (g − a_w)·(r_w − r_i),
     /// with ∇·u*_i = Σ_j V_j (u*_j − u*_i)·∇W_ij (walls move with their body velocity), the
-    /// optional density-invariance term of Hu & Adams (2007) / Khayyer et al., and the walls'
-    /// Neumann term (see `pressure`).
+    /// optional density-invariance term of Hu & Adams (2007) / Khayyer et al. (α from
+    /// [`density_coefficient`]), and the walls' Neumann term (see `pressure`).
     ///
     /// The density term needs an interior fluid neighbour. A particle whose fluid neighbours
     /// are all Dirichlet sits in a film one or two particles thick, and its deficit is the
@@ -23,7 +37,8 @@ impl Solver {
         let m = parts.mass;
         let rho0 = parts.rho0;
         let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
-        let alpha = self.cfg.modified.density_invariance;
+        let alpha =
+            density_coefficient(self.cfg.modified.density_invariance, self.cfg.modified.density_invariance_dt, dt);
         let films = self.cfg.modified.density_invariance_in_films;
         let nl = &self.nl;
         let us = &self.ws.u_star;
@@ -176,5 +191,24 @@ impl Solver {
                 o.torque += l.torque;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::density_coefficient;
+
+    /// Below dt_ref the coefficient falls in proportion to dt, so α/dt² · dt (the pressure
+    /// impulse per unit density error) stays at its dt_ref value instead of growing as 1/dt;
+    /// at and above dt_ref, and with dt_ref = 0, it is α.
+    #[test]
+    fn density_coefficient_keeps_the_impulse_independent_of_dt() {
+        let (alpha, dt_ref) = (0.05, 4e-3);
+        let impulse = |dt: f64| density_coefficient(alpha, dt_ref, dt) / dt;
+        for dt in [5e-4, 1e-3, 2e-3, 4e-3] {
+            assert!((impulse(dt) - alpha / dt_ref).abs() <= 1e-12 * alpha / dt_ref, "dt {dt}");
+        }
+        assert_eq!(density_coefficient(alpha, dt_ref, 8e-3), alpha);
+        assert_eq!(density_coefficient(alpha, 0.0, 5e-4), alpha);
     }
 }

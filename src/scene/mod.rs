@@ -288,8 +288,15 @@ pub struct ModifiedOptions {
     /// them; the force limit, set by the resulting pressure noise, then cut dt. The default
     /// 0.05 removes most of that. 0.1 removes a little more but makes the corner of a free
     /// surface and a wall circulate at 0.18 m/s where the lattice leaves a gap at the wall
-    /// (VALIDATION.md, "Density invariance").
+    /// (VALIDATION.md, "Density invariance"). Below `density_invariance_dt` the coefficient
+    /// is scaled by dt/dt_ref.
     pub density_invariance: f64,
+    /// Reference step dt_ref (s) of the density term: below it the coefficient is
+    /// α·dt/dt_ref, so the density relaxes over the fixed time dt_ref/α (0.08 s by default)
+    /// whatever the step, instead of over a fixed number of steps; 0 keeps α per step. With
+    /// α per step the term's pressure grows as 1/dt²: with dt_max = 5e-4 s the Heinrich
+    /// block jumped to 0.19 m/s in its first 0.01 s and then stalled (VALIDATION.md).
+    pub density_invariance_dt: f64,
     /// Apply the density term also to particles with no interior fluid neighbour (in films
     /// one or two particles thick); see `isph::correct::ppe_source_modified`.
     pub density_invariance_in_films: bool,
@@ -315,6 +322,7 @@ impl Default for ModifiedOptions {
             shifting: 2.0,
             shift_cap: 0.1,
             density_invariance: 0.05,
+            density_invariance_dt: 4.0e-3,
             density_invariance_in_films: false,
             xsph: 0.0,
             no_slip: true,

@@ -50,6 +50,8 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
     positive("output.probe_interval", s.output.probe_interval)?;
     positive("modified.surface_max_concentration", s.modified.surface_max_concentration)?;
     non_negative("modified.surface_min_concentration", s.modified.surface_min_concentration)?;
+    non_negative("modified.density_invariance", s.modified.density_invariance)?;
+    non_negative("modified.density_invariance_dt", s.modified.density_invariance_dt)?;
     positive("solver.amg.reuse_steps", s.solver.amg.reuse_steps as f64)?;
     if !(s.solver.amg.reuse_growth >= 1.0 && s.solver.amg.reuse_growth.is_finite()) {
         return Err(bad(
