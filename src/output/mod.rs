@@ -6,6 +6,11 @@ pub mod vtu;
 
 pub use summary::Summary;
 
+/// The `code_version` a run writes into `summary.json` (and a sweep checks before reusing it).
+pub fn code_version() -> String {
+    format!("slidewave {}", env!("CARGO_PKG_VERSION"))
+}
+
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};

@@ -283,7 +283,7 @@ pub struct ModifiedOptions {
     /// Density-invariance term α·(ρ0 − ρ_sum)/(ρ0 dt²) added to the PPE source (0 = off):
     /// each step it removes about the fraction α of the density error that the
     /// divergence-free projection lets build up. With the former default 0.01 the water over
-    /// the stopped Heinrich block thinned to 0.9 ρ0, the channel gained about 0.05 m² of water
+    /// the stopped Heinrich block thinned to 0.9 ρ0, the channel gained about 0.1 m² of water
     /// by 2 s, and the 8 and 12 m gauges rose by 5 cm before the first wave could reach
     /// them; the force limit, set by the resulting pressure noise, then cut dt. The default
     /// 0.05 removes most of that. 0.1 removes a little more but makes the corner of a free

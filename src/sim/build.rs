@@ -238,7 +238,7 @@ impl Built {
             scene_file: loaded.path.display().to_string(),
             scene_hash: loaded.hash.clone(),
             overrides: loaded.overrides.clone(),
-            code_version: format!("slidewave {}", env!("CARGO_PKG_VERSION")),
+            code_version: crate::output::code_version(),
             scheme: format!("{:?}", s.scheme),
             dx: s.dx,
             h: s.h_factor * s.dx,

@@ -68,18 +68,20 @@ pub fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
 /// written by this version of slidewave for a scene whose hash (file text and overrides) is
 /// `scene_hash`. A case whose scene file or fixed `set` values changed since is not finished.
 pub fn finished(dir: &Path, scene_hash: &str) -> bool {
-    let same_run = || {
-        let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-        let version = format!("slidewave {}", env!("CARGO_PKG_VERSION"));
-        Some(v.get("scene_hash")?.as_str()? == scene_hash && v.get("code_version")?.as_str()? == version)
-    };
-    read_summary(dir).is_some_and(|(s, _)| s == "ok" || s == "failed") && same_run() == Some(true)
+    let Some(v) = summary_json(dir) else { return false };
+    let field = |k: &str| v.get(k).and_then(|x| x.as_str());
+    matches!(field("status"), Some("ok" | "failed"))
+        && field("scene_hash") == Some(scene_hash)
+        && field("code_version") == Some(crate::output::code_version().as_str())
+}
+
+fn summary_json(dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    serde_json::from_str(&text).ok()
 }
 
 fn read_summary(dir: &Path) -> Option<(String, f64)> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let v = summary_json(dir)?;
     let status = v.get("status")?.as_str()?.to_string();
     let wall = v.get("wall_time_s").and_then(|w| w.as_f64()).unwrap_or(f64::NAN);
     Some((status, wall))
