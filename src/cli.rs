@@ -152,7 +152,7 @@ pub fn main() -> anyhow::Result<i32> {
         Cmd::Run { s, out, quiet } => {
             let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
             let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
-            let summary = sim::run(&loaded, &RunOptions { out_dir: out_dir.clone(), quiet })?;
+            let summary = sim::run(&loaded, &RunOptions::new(out_dir.clone(), quiet))?;
             if !quiet {
                 println!("wrote {}", out_dir.display());
             }

@@ -16,11 +16,54 @@ use recorder::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// What a caller sees of a run in progress (the progress bar, or a Python callback).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Progress {
+    /// Simulated time reached and the scene's end time (s).
+    pub t: f64,
+    pub end_time: f64,
+    pub steps: usize,
+    pub particles: usize,
+    /// Wall-clock seconds since the time loop started.
+    pub wall_s: f64,
+    /// The last step's dt (s).
+    pub dt: f64,
+}
+
+/// Called at most every 0.25 s of wall time, and once at the end.
+pub type ProgressFn = std::sync::Arc<dyn Fn(&Progress) + Send + Sync>;
+
 /// How to run a scene.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Default)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
     pub quiet: bool,
+    /// Set from outside (a signal handler, Python's KeyboardInterrupt, a sweep's time limit):
+    /// the run stops at the end of the current step with `status: "interrupted"`.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    pub progress: Option<ProgressFn>,
+}
+
+impl std::fmt::Debug for RunOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunOptions")
+            .field("out_dir", &self.out_dir)
+            .field("quiet", &self.quiet)
+            .field("stop", &self.stop)
+            .field("progress", &self.progress.as_ref().map(|_| "callback"))
+            .finish()
+    }
+}
+
+impl RunOptions {
+    /// Options that write into `out_dir`, with or without the progress bar.
+    pub fn new(out_dir: impl Into<PathBuf>, quiet: bool) -> Self {
+        RunOptions { out_dir: out_dir.into(), quiet, ..Default::default() }
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.as_ref().is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed))
+    }
 }
 
 /// Runs a loaded scene to its end time, writing into `opts.out_dir`. A run that fails
@@ -40,8 +83,13 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     let end = scene.end_time;
     let mut ppe_iters = 0usize;
     let mut last_msg = Instant::now();
+    let mut interrupted = false;
     let result = loop {
         if t >= end - 1e-12 {
+            break Ok(());
+        }
+        if opts.stop_requested() {
+            interrupted = true;
             break Ok(());
         }
         let step = {
@@ -60,6 +108,16 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
                 if last_msg.elapsed().as_secs_f64() > 0.25 {
                     last_msg = Instant::now();
                     let wall = start.elapsed().as_secs_f64();
+                    if let Some(cb) = &opts.progress {
+                        cb(&Progress {
+                            t,
+                            end_time: end,
+                            steps: b.solver.steps,
+                            particles: b.parts.n(),
+                            wall_s: wall,
+                            dt: rep.dt,
+                        });
+                    }
                     bar.set_position((t / end * 1000.0) as u64);
                     bar.set_message(format!(
                         "t = {t:.3}/{end} s · {} particles · {:.0} steps/s · dt {:.2e} ({}) · PPE {:.0} it",
@@ -77,6 +135,14 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     bar.finish_and_clear();
     rec.sample(t, &b, true)?;
     summary.finish(&b, t, start.elapsed().as_secs_f64(), result.as_ref().err().map(|e| e.to_string()));
+    if interrupted {
+        summary.status = "interrupted".into();
+        summary.reason = Some(format!("stopped on request at t = {t:.6} s"));
+    }
+    if let Some(cb) = &opts.progress {
+        let wall = start.elapsed().as_secs_f64();
+        cb(&Progress { t, end_time: end, steps: b.solver.steps, particles: b.parts.n(), wall_s: wall, dt: 0.0 });
+    }
     summary.outputs = rec.outputs();
     summary.peak_memory_mib = crate::output::summary::peak_memory_mib();
     summary.write(&opts.out_dir.join("summary.json"))?;

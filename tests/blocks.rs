@@ -7,7 +7,7 @@ use slidewave::sim::{self, RunOptions};
 
 fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
     let out = out_dir(name);
-    let s = sim::run(loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    let s = sim::run(loaded, &RunOptions::new(out.clone(), true)).unwrap();
     assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
     out
 }

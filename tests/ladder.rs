@@ -9,7 +9,7 @@ use slidewave::sim::{self, RunOptions};
 
 fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
     let out = out_dir(name);
-    let s = sim::run(loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    let s = sim::run(loaded, &RunOptions::new(out.clone(), true)).unwrap();
     assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
     out
 }
@@ -217,7 +217,7 @@ fn dam_break_paper_front_follows_ritter() {
 fn paper_scheme_runs_or_fails_with_diagnosis() {
     let loaded = scene("still_water.ron", &["scheme=Paper"], Some(0.05), Some(0.3));
     let out = out_dir("paper_still");
-    let s = sim::run(&loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    let s = sim::run(&loaded, &RunOptions::new(out.clone(), true)).unwrap();
     let j = summary(&out);
     assert_eq!(j["status"], s.status);
     if s.status == "failed" {

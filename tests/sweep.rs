@@ -23,7 +23,7 @@ fn scratch(name: &str) -> PathBuf {
 fn measure(dir: &Path) -> PathBuf {
     let loaded = load_scene(&dry_slide(), &["block.friction=0.25".into()], None, None).unwrap();
     let out = dir.join("measured");
-    let s = sim::run(&loaded, &RunOptions { out_dir: out.clone(), quiet: true }).unwrap();
+    let s = sim::run(&loaded, &RunOptions::new(out.clone(), true)).unwrap();
     assert_eq!(s.status, "ok");
     out.join("bodies.csv")
 }
@@ -299,7 +299,7 @@ fn heinrich_sweep_ranks_the_reference_first() {
     let dir = scratch("heinrich");
     let loaded = load_scene(&scene, &[], Some(0.072), Some(1.0)).unwrap();
     let reference = dir.join("reference");
-    sim::run(&loaded, &RunOptions { out_dir: reference.clone(), quiet: true }).unwrap();
+    sim::run(&loaded, &RunOptions::new(reference.clone(), true)).unwrap();
     let text = format!(
         r#"Plan(
     scene: "{}",

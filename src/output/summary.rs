@@ -62,7 +62,7 @@ pub struct Summary {
     pub ppe: PpeStats,
     /// Seconds spent in each stage of the step.
     pub stages: StageTimes,
-    /// "ok" or "failed".
+    /// "ok", "failed" or "interrupted".
     pub status: String,
     pub reason: Option<String>,
     /// Warnings raised along the way (first occurrence of each kind, with the time).

@@ -106,7 +106,7 @@ pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> Ca
         let info = serde_json::json!({ "case": case, "params": params, "overrides": plan.case_overrides(values) });
         std::fs::write(dir.join("case.json"), serde_json::to_string_pretty(&info)?)?;
         let loaded = plan.load_case(values)?;
-        sim::run(&loaded, &RunOptions { out_dir: dir.to_path_buf(), quiet: true })?;
+        sim::run(&loaded, &RunOptions::new(dir.to_path_buf(), true))?;
         Ok(())
     };
     match go() {
