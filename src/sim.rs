@@ -80,6 +80,15 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     let bar = progress_bar(opts.quiet);
     let mut t = 0.0;
     rec.sample(t, &b, true)?;
+    let e0 = {
+        let Built { parts, solver, coupling, .. } = &mut b;
+        match coupling {
+            Some(c) => solver.energy_state(parts, c as &dyn Coupling),
+            None => solver.energy_state(parts, &NoBodies),
+        }
+    };
+    rec.energy(t, &e0, 0.0)?;
+    summary.energy = crate::isph::EnergyTotals::start(&e0);
     let end = scene.end_time;
     let mut ppe_iters = 0usize;
     let mut last_msg = Instant::now();
@@ -104,6 +113,8 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
                 t += rep.dt;
                 ppe_iters += rep.ppe.iterations;
                 summary.record_step(&rep, t);
+                summary.energy.add(&b.solver.energy, t);
+                rec.energy(t, &b.solver.energy, rep.dt)?;
                 rec.sample(t, &b, false)?;
                 if last_msg.elapsed().as_secs_f64() > 0.25 {
                     last_msg = Instant::now();

@@ -228,6 +228,14 @@ impl Bodies {
         self.blocks[k].inertia
     }
 
+    /// Kinetic and potential energy of block k per unit width (J/m):
+    /// ½ M |V|² + ½ I ω² and −M g·x_com.
+    pub fn energy(&self, k: usize) -> [f64; 2] {
+        let (st, m, i) = (self.blocks[k].state, self.mass(k), self.inertia(k));
+        let ke = 0.5 * m * (st.vel[0] * st.vel[0] + st.vel[1] * st.vel[1]) + 0.5 * i * st.omega * st.omega;
+        [ke, -m * (self.gravity.x * st.com[0] + self.gravity.y * st.com[1])]
+    }
+
     pub fn state(&self, k: usize) -> BodyState {
         self.blocks[k].state
     }

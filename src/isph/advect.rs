@@ -14,21 +14,23 @@ impl Solver {
         let a = if shift { self.cfg.modified.shifting } else { 0.0 };
         let h = self.cfg.kernel.h;
         let cap = self.cfg.modified.shift_cap * self.cfg.dx;
-        let ws = &self.ws;
+        let ws = &mut self.ws;
         let (vel, flag) = (&parts.vel, &parts.flag);
-        parts.pos[..nf].par_iter_mut().enumerate().for_each(|(i, x)| {
-            let (u0, u1) = (ws.vel0[i], vel[i]);
-            let mut p = [ws.pos0[i][0] + 0.5 * dt * (u0[0] + u1[0]), ws.pos0[i][1] + 0.5 * dt * (u0[1] + u1[1])];
+        let (pos0, vel0, grad_c, normal, near_surface) = (&ws.pos0, &ws.vel0, &ws.grad_c, &ws.normal, &ws.near_surface);
+        parts.pos[..nf].par_iter_mut().zip(ws.shift.par_iter_mut()).enumerate().for_each(|(i, (x, shift))| {
+            let (u0, u1) = (vel0[i], vel[i]);
+            let mut p = [pos0[i][0] + 0.5 * dt * (u0[0] + u1[0]), pos0[i][1] + 0.5 * dt * (u0[1] + u1[1])];
+            *shift = [0.0, 0.0];
             if a > 0.0 && flag[i] != SurfaceFlag::Isolated {
                 let speed = (u1[0] * u1[0] + u1[1] * u1[1]).sqrt();
                 let d = a * h * speed * dt;
-                let gc = ws.grad_c[i];
+                let gc = grad_c[i];
                 let mut s = [-d * gc[0], -d * gc[1]];
                 let n = if flag[i] == SurfaceFlag::Surface {
                     let l = (gc[0] * gc[0] + gc[1] * gc[1]).sqrt().max(1e-30);
                     Some([-gc[0] / l, -gc[1] / l])
-                } else if ws.near_surface[i] {
-                    Some(ws.normal[i])
+                } else if near_surface[i] {
+                    Some(normal[i])
                 } else {
                     None
                 };
@@ -42,6 +44,7 @@ impl Solver {
                 }
                 p[0] += s[0];
                 p[1] += s[1];
+                *shift = s;
             }
             *x = p;
         });

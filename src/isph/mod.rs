@@ -12,12 +12,14 @@
 
 mod advect;
 mod correct;
+pub mod energy;
 mod paper;
 mod predict;
 mod pressure;
 mod step;
 mod surface;
 
+pub use energy::{EnergyStep, EnergyTotals};
 pub use step::StepReport;
 
 use crate::kernel::Kernel;
@@ -52,6 +54,14 @@ pub trait Coupling {
     fn geometry(&self, k: usize) -> &crate::scene::geometry::SolidGeometry;
     /// Velocity of body k's centre (m/s); rotation is ignored when pushing fluid out.
     fn velocity(&self, k: usize) -> [f64; 2];
+    /// Angular velocity of body k (rad/s).
+    fn angular_velocity(&self, _k: usize) -> f64 {
+        0.0
+    }
+    /// Kinetic and potential energy of all bodies together (J/m), for the energy ledger.
+    fn energy(&self) -> [f64; 2] {
+        [0.0, 0.0]
+    }
     /// Hands the fluid loads over and advances the bodies from t to t + dt.
     fn transmit_forces(&mut self, t: f64, dt: f64, loads: &[BodyLoad]) -> Result<(), String>;
 }
@@ -183,6 +193,11 @@ pub(crate) struct Workspace {
     pub scratch1: Vec<f64>,
     pub scratch_flags: Vec<crate::particles::SurfaceFlag>,
     pub loads: Vec<BodyLoad>,
+    /// Per body, (V, ω) before the bodies' step, for the work the fluid does on them.
+    pub twist0: Vec<([f64; 2], f64)>,
+    /// Each fluid particle's shift δr of this step (m).
+    pub shift: Vec<[f64; 2]>,
+    pub sums: energy::Sums,
 }
 
 /// The ISPH solver: configuration, neighbour list, the PPE matrix and solver, scratch.
@@ -196,6 +211,8 @@ pub struct Solver {
     /// Largest fluid acceleration of the last step (m/s²), for the force time-step limit.
     pub last_acc_max: f64,
     pub steps: usize,
+    /// The energy ledger of the last step (of the initial state before the first).
+    pub energy: EnergyStep,
     /// `SLIDEWAVE_DUMP_PPE=DIR`: write every 50th PPE (matrix, rhs, warm start) there, for
     /// tuning the linear solver on real matrices. Read once, at construction.
     dump_ppe: Option<std::path::PathBuf>,
@@ -212,6 +229,7 @@ impl Solver {
             times: StageTimes::default(),
             last_acc_max: 0.0,
             steps: 0,
+            energy: EnergyStep::default(),
             dump_ppe: std::env::var_os("SLIDEWAVE_DUMP_PPE").map(std::path::PathBuf::from),
         }
     }
@@ -232,6 +250,16 @@ impl Solver {
         ws.acc.resize(nf, [0.0; 2]);
         ws.rho_star.resize(nf, self.cfg.rho0);
         ws.rhs.resize(nf, 0.0);
+        ws.shift.resize(nf, [0.0; 2]);
+    }
+
+    /// The ledger's state entries (KE, PE of fluid and bodies) for the current state, with
+    /// every work zero: the row of t = 0.
+    pub fn energy_state(&mut self, parts: &Particles, bodies: &dyn Coupling) -> EnergyStep {
+        let nf = parts.nf;
+        let [ke, pe] = self.ws.sums.energy(parts.mass, self.cfg.gravity, &parts.vel[..nf], &parts.pos[..nf]);
+        let [body_ke, body_pe] = bodies.energy();
+        EnergyStep { ke, pe, body_ke, body_pe, ..Default::default() }
     }
 }
 

@@ -1,6 +1,6 @@
 //! One time step as a list of named stages. The order matters where noted.
 
-use super::{timed, Coupling, Solver, StepError};
+use super::{energy, timed, Coupling, Solver, StepError};
 use crate::linsolve::SolveInfo;
 use crate::particles::{Particles, SurfaceFlag};
 use crate::rheology::max_viscosity;
@@ -69,8 +69,12 @@ impl Solver {
 
         // Boundary particles must sit at the bodies' pose before the neighbour search.
         timed(&mut times.boundaries, || bodies.update_boundaries(parts));
+        let (m, g) = (parts.mass, self.cfg.gravity);
+        let mut e_before = [0.0; 2];
         timed(&mut times.neighbours, || {
             self.reorder_fluid(parts);
+            let nf = parts.nf;
+            e_before = self.ws.sums.energy(m, g, &parts.vel[..nf], &parts.pos[..nf]);
             // Put stray particles back before the search, so their pairs are exact.
             let solids = std::mem::take(&mut self.cfg.solids);
             let mut geoms: Vec<&crate::scene::geometry::SolidGeometry> = solids.iter().collect();
@@ -87,13 +91,19 @@ impl Solver {
             self.ws.pos0.copy_from_slice(&parts.pos[..nf]);
             self.ws.vel0.copy_from_slice(&parts.vel[..nf]);
         });
+        let mut ledger = energy::EnergyStep::default();
+        let e_start = self.ws.sums.energy(m, g, &self.ws.vel0, &self.ws.pos0);
+        ledger.reproject = (e_start[0] + e_start[1]) - (e_before[0] + e_before[1]);
         match self.cfg.scheme {
             Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
             Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
         }
+        self.book_velocity_stages(parts, dt, &mut ledger);
         // Forces use this step's pressure and the bodies' pre-step velocities; the bodies
         // then move over the same dt the fluid does.
         let centres: Vec<[f64; 2]> = (0..bodies.bodies()).map(|k| bodies.centre(k)).collect();
+        self.ws.twist0.clear();
+        self.ws.twist0.extend((0..bodies.bodies()).map(|k| (bodies.velocity(k), bodies.angular_velocity(k))));
         timed(&mut times.bodies, || {
             self.body_loads(parts, &centres);
             bodies.transmit_forces(t, dt, &self.ws.loads)
@@ -101,12 +111,65 @@ impl Solver {
         .map_err(|what| StepError::Bodies { t, what })?;
         let shifting = self.cfg.scheme == Scheme::Modified;
         timed(&mut times.advect, || self.advect(parts, dt, shifting));
+        self.book_positions_and_bodies(parts, bodies, dt, e_start, &mut ledger);
+        self.energy = ledger;
         self.times = times;
         self.steps += 1;
         rep.surface = parts.count_flag(SurfaceFlag::Surface);
         rep.isolated = parts.count_flag(SurfaceFlag::Isolated);
         self.check_finite(parts, t + dt, &mut rep)?;
         Ok(rep)
+    }
+
+    /// Books the prediction (viscous work, and gravity where it is applied there) and the
+    /// correction (pressure work, and gravity where it is applied there) from the velocities
+    /// uⁿ → u* → uⁿ⁺¹ (see [`energy`]).
+    fn book_velocity_stages(&mut self, parts: &Particles, dt: f64, e: &mut energy::EnergyStep) {
+        let nf = parts.nf;
+        let (m, g) = (parts.mass, self.cfg.gravity);
+        let outside = self.cfg.scheme == Scheme::Modified && self.cfg.modified.gravity_outside_ppe;
+        let (g_predict, g_correct) = if outside { ([0.0, 0.0], g) } else { (g, [0.0, 0.0]) };
+        let ws = &mut self.ws;
+        let [wg1, wv] = ws.sums.split_work(m, &ws.vel0, &ws.u_star, g_predict, dt);
+        let [wg2, wp] = ws.sums.split_work(m, &ws.u_star, &parts.vel[..nf], g_correct, dt);
+        e.viscous = wv;
+        e.pressure = wp;
+        e.gravity = wg1 + wg2;
+    }
+
+    /// Books the drift and the shift of the particles, closes the fluid's budget against the
+    /// energy at the start of the step, and books the bodies' energy and the fluid's work on
+    /// them.
+    fn book_positions_and_bodies(
+        &mut self,
+        parts: &Particles,
+        bodies: &dyn Coupling,
+        dt: f64,
+        e_start: [f64; 2],
+        e: &mut energy::EnergyStep,
+    ) {
+        let nf = parts.nf;
+        let (m, g) = (parts.mass, self.cfg.gravity);
+        let ws = &mut self.ws;
+        let (pos, pos0, shift) = (&parts.pos, &ws.pos0, &ws.shift);
+        let [drift, shifting] = ws.sums.sum2(nf, |i| {
+            let (x, x0, s) = (pos[i], pos0[i], shift[i]);
+            let d = [x[0] - s[0] - x0[0], x[1] - s[1] - x0[1]];
+            [-m * (g[0] * d[0] + g[1] * d[1]), -m * (g[0] * s[0] + g[1] * s[1])]
+        });
+        e.drift = drift;
+        e.shifting = shifting;
+        let [ke, pe] = ws.sums.energy(m, g, &parts.vel[..nf], &parts.pos[..nf]);
+        e.ke = ke;
+        e.pe = pe;
+        e.residual = (ke + pe) - (e_start[0] + e_start[1]) - (e.stages() - e.reproject);
+        [e.body_ke, e.body_pe] = bodies.energy();
+        e.to_bodies = 0.0;
+        for (k, (l, (v0, w0))) in ws.loads.iter().zip(&ws.twist0).enumerate() {
+            let (v1, w1) = (bodies.velocity(k), bodies.angular_velocity(k));
+            let f = [l.pressure[0] + l.viscous[0], l.pressure[1] + l.viscous[1]];
+            e.to_bodies += dt * (0.5 * (f[0] * (v0[0] + v1[0]) + f[1] * (v0[1] + v1[1])) + 0.5 * l.torque * (w0 + w1));
+        }
     }
 
     /// Every `REORDER_EVERY` steps the fluid particles are renumbered in the previous

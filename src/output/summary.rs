@@ -1,6 +1,6 @@
 //! `summary.json`: what ran, how long, how the pressure solves went, and how it ended.
 
-use crate::isph::StageTimes;
+use crate::isph::{EnergyTotals, StageTimes};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -70,6 +70,8 @@ pub struct Summary {
     pub reprojected_particles: usize,
     #[serde(rename = "final")]
     pub final_state: FinalState,
+    /// The energy ledger's totals over the run (`energy.csv` has it step by step).
+    pub energy: EnergyTotals,
     pub outputs: Vec<String>,
     /// Peak resident memory of the process (MiB), where the OS reports it (Linux).
     pub peak_memory_mib: Option<f64>,

@@ -106,4 +106,12 @@ impl Coupling for RapierCoupling {
     fn velocity(&self, k: usize) -> [f64; 2] {
         self.bodies.state(k).vel
     }
+
+    fn angular_velocity(&self, k: usize) -> f64 {
+        self.bodies.state(k).omega
+    }
+
+    fn energy(&self) -> [f64; 2] {
+        (0..self.bodies.len()).map(|k| self.bodies.energy(k)).fold([0.0, 0.0], |a, e| [a[0] + e[0], a[1] + e[1]])
+    }
 }

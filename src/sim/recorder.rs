@@ -1,7 +1,7 @@
 //! Samples the probes at their own intervals and writes them, plus frames and profiles.
 
 use super::Built;
-use crate::isph::StepReport;
+use crate::isph::{EnergyStep, StepReport};
 use crate::output::{summary::FinalState, vtu, write_profile, Series, Summary};
 use crate::particles::SurfaceFlag;
 use crate::probes;
@@ -16,6 +16,8 @@ pub struct Recorder {
     pressure: Option<Series>,
     runup: Option<(Series, Vec<usize>)>,
     bodies: Option<Series>,
+    /// The energy ledger, a row per step (`isph::energy`).
+    energy: Series,
     next_probe: f64,
     next_front: f64,
     next_frame: f64,
@@ -89,6 +91,11 @@ impl Recorder {
         } else {
             None
         };
+        written.push("energy.csv".into());
+        let energy = open(
+            "energy.csv",
+            std::iter::once("t".to_string()).chain(EnergyStep::COLUMNS.iter().map(|c| c.to_string())).collect(),
+        )?;
         if !o.profiles.is_empty() {
             let p = dir.join("profiles");
             std::fs::create_dir_all(&p).map_err(io(&p))?;
@@ -105,6 +112,7 @@ impl Recorder {
             pressure,
             runup,
             bodies,
+            energy,
             next_probe: 0.0,
             next_front: 0.0,
             next_frame: o.frames_start,
@@ -223,6 +231,12 @@ impl Recorder {
             }
         }
         Ok(())
+    }
+
+    /// Appends the ledger of the step that ended at `t` (of the initial state at t = 0).
+    pub fn energy(&mut self, t: f64, e: &EnergyStep, dt: f64) -> anyhow::Result<()> {
+        let vals = e.row(dt).map(Some);
+        self.energy.row(t, &vals).map_err(io(&self.energy.path.clone()))
     }
 
     fn write_profile(&mut self, tp: f64, b: &Built) -> anyhow::Result<()> {
