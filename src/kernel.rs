@@ -132,6 +132,26 @@ impl Kernel {
         }
     }
 
+    /// M_xx = Σ_j V_j (x_j − x_i) ∂W_ij/∂x_i on a full square lattice of spacing `dx`
+    /// (V = dx²): the factor by which the uncorrected SPH gradient and divergence over-
+    /// or under-estimate a linear field there (1.0105 for the cubic spline at h = 1.3 dx).
+    /// Dividing both by it makes them exact for linear fields on the lattice while keeping
+    /// them each other's negative adjoint.
+    pub fn lattice_moment(&self, dx: f64) -> f64 {
+        let n = (self.support() / dx).ceil() as i32 + 1;
+        let mut m = 0.0;
+        for a in -n..=n {
+            for b in -n..=n {
+                let (x, y) = (a as f64 * dx, b as f64 * dx);
+                let r = (x * x + y * y).sqrt();
+                if r > 0.0 {
+                    m -= dx * dx * x * x * self.grad_over_r(r);
+                }
+            }
+        }
+        m
+    }
+
     /// W at the lattice spacing `dx`, for Shepard-style normalisations.
     pub fn w0(&self) -> f64 {
         self.w(0.0)
@@ -141,6 +161,15 @@ impl Kernel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lattice moment is 1 to within a few per cent, and independent of dx at fixed h/dx.
+    #[test]
+    fn lattice_moment_of_the_cubic_spline() {
+        let m = Kernel::new(KernelKind::CubicSpline, 1.3 * 0.02).lattice_moment(0.02);
+        assert!((m - 1.01054).abs() < 1e-4, "{m}");
+        let m2 = Kernel::new(KernelKind::CubicSpline, 1.3 * 0.5).lattice_moment(0.5);
+        assert!((m - m2).abs() < 1e-12);
+    }
 
     fn kernels() -> [Kernel; 2] {
         [Kernel::new(KernelKind::CubicSpline, 0.013), Kernel::new(KernelKind::WendlandC2, 0.015)]

@@ -14,12 +14,14 @@ impl Solver {
         let a = if shift { self.cfg.modified.shifting } else { 0.0 };
         let h = self.cfg.kernel.h;
         let cap = self.cfg.modified.shift_cap * self.cfg.dx;
+        let symplectic = shift && self.cfg.modified.advection == crate::scene::Advection::Symplectic;
         let ws = &mut self.ws;
         let (vel, flag) = (&parts.vel, &parts.flag);
         let (pos0, vel0, grad_c, normal, near_surface) = (&ws.pos0, &ws.vel0, &ws.grad_c, &ws.normal, &ws.near_surface);
         parts.pos[..nf].par_iter_mut().zip(ws.shift.par_iter_mut()).enumerate().for_each(|(i, (x, shift))| {
             let (u0, u1) = (vel0[i], vel[i]);
-            let mut p = [pos0[i][0] + 0.5 * dt * (u0[0] + u1[0]), pos0[i][1] + 0.5 * dt * (u0[1] + u1[1])];
+            let ud = if symplectic { u1 } else { [0.5 * (u0[0] + u1[0]), 0.5 * (u0[1] + u1[1])] };
+            let mut p = [pos0[i][0] + dt * ud[0], pos0[i][1] + dt * ud[1]];
             *shift = [0.0, 0.0];
             if a > 0.0 && flag[i] != SurfaceFlag::Isolated {
                 let speed = (u1[0] * u1[0] + u1[1] * u1[1]).sqrt();

@@ -20,6 +20,19 @@ pub(crate) fn density_coefficient(alpha: f64, dt_ref: f64, dt: f64) -> f64 {
 }
 
 impl Solver {
+    /// 1/m0 for the symmetric pressure gradient and the divergence of its PPE source, m0 the
+    /// kernel's lattice moment ([`crate::kernel::Kernel::lattice_moment`]); 1 otherwise,
+    /// so the other forms (and the paper's scheme) are unchanged.
+    pub(crate) fn gradient_scale(&self) -> f64 {
+        let m = &self.cfg.modified;
+        if self.cfg.scheme == crate::scene::Scheme::Modified && m.gradient == crate::scene::PressureGradient::Symmetric
+        {
+            1.0 / self.cfg.kernel.lattice_moment(self.cfg.dx)
+        } else {
+            1.0
+        }
+    }
+
     /// b_i of the modified scheme, for Σ_j a_ij (P_i − P_j) = b_i:
     /// b_i = −∇·u*_i/dt − α(ρ0 − ρ_sum,i)/(ρ0 dt²) + Σ_w a_iw ρ (g − a_w)·(r_w − r_i),
     /// with ∇·u*_i = Σ_j V_j (u*_j − u*_i)·∇W_ij (walls move with their body velocity), the
@@ -40,6 +53,7 @@ impl Solver {
         let alpha =
             density_coefficient(self.cfg.modified.density_invariance, self.cfg.modified.density_invariance_dt, dt);
         let films = self.cfg.modified.density_invariance_in_films;
+        let inv_m0 = self.gradient_scale();
         let nl = &self.nl;
         let us = &self.ws.u_star;
         let (vel, wacc, flag) = (&parts.vel, &parts.wall_acc, &parts.flag);
@@ -51,7 +65,8 @@ impl Solver {
             for p in nl.of(i) {
                 let j = p.j as usize;
                 interior |= j < nf && j != i && flag[j] == SurfaceFlag::Interior;
-                let g = p.grad();
+                let g0 = p.grad();
+                let g = [inv_m0 * g0[0], inv_m0 * g0[1]];
                 rho_sum += m * p.w;
                 let uj = if j < nf { us[j] } else { vel[j] };
                 div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
@@ -81,6 +96,8 @@ impl Solver {
         let g = self.cfg.gravity;
         let gravity_after = self.cfg.modified.gravity_outside_ppe;
         let gadd = if gravity_after { g } else { [0.0, 0.0] };
+        let symmetric = self.cfg.modified.gradient == crate::scene::PressureGradient::Symmetric;
+        let inv_m0 = self.gradient_scale();
         let this = &*self;
         let (nl, us, lmat, vel0) = (&this.nl, &this.ws.u_star, &this.ws.lmat, &this.ws.vel0);
         let (p, flag, wacc) = (&parts.p, &parts.flag, &parts.wall_acc);
@@ -93,8 +110,13 @@ impl Solver {
                     *u = [us[i][0] + dt * gadd[0], us[i][1] + dt * gadd[1]];
                 } else {
                     let mut s = [0.0, 0.0];
+                    // Symmetric: P_i + P_j = 2 P_i + (P_j − P_i).
+                    let base = if symmetric { 2.0 * p[i] } else { 0.0 };
                     for q in nl.of(i) {
                         let j = q.j as usize;
+                        if j == i {
+                            continue;
+                        }
                         let dp = if j < nf {
                             p[j] - p[i]
                         } else {
@@ -102,10 +124,10 @@ impl Solver {
                             -rho0 * (a[0] * q.rx + a[1] * q.ry)
                         };
                         let gw = q.grad();
-                        s[0] += v * dp * gw[0];
-                        s[1] += v * dp * gw[1];
+                        s[0] += v * (base + dp) * gw[0];
+                        s[1] += v * (base + dp) * gw[1];
                     }
-                    let l = lmat[i];
+                    let l = if symmetric { [inv_m0, 0.0, 0.0, inv_m0] } else { lmat[i] };
                     let gp = [l[0] * s[0] + l[1] * s[1], l[2] * s[0] + l[3] * s[1]];
                     *u = [us[i][0] + dt * (gadd[0] - gp[0] / rho0), us[i][1] + dt * (gadd[1] - gp[1] / rho0)];
                 }
@@ -133,6 +155,7 @@ impl Solver {
         let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
         let dx = self.cfg.dx;
         let no_slip = self.cfg.modified.no_slip;
+        let inv_m0 = self.gradient_scale();
         let this = &*self;
         let nl = &this.nl;
         let mu = &this.ws.mu;
@@ -155,7 +178,10 @@ impl Solver {
                         let k = k as usize;
                         let a = this.wall_offset_acc(wacc[w]);
                         let pw = p[i] - rho0 * (a[0] * q.rx + a[1] * q.ry);
-                        let gw = q.grad();
+                        let g0 = q.grad();
+                        // The symmetric gradient's scale, so that the load is equal and opposite
+                        // to what the fluid feels from the body's particles.
+                        let gw = [inv_m0 * g0[0], inv_m0 * g0[1]];
                         let fp = [v * v * (p[i] + pw) * gw[0], v * v * (p[i] + pw) * gw[1]];
                         let beta = if no_slip {
                             let n = normal[w];

@@ -246,6 +246,30 @@ pub enum SurfaceDetection {
     Density,
 }
 
+/// The pressure gradient of the correction step.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum PressureGradient {
+    /// L_i Σ_j V_j (P_j − P_i) ∇W_ij: exact for linear P, but not the adjoint of the PPE's
+    /// divergence, so the pressure's work is sign-indefinite and grows as dt shrinks.
+    Renormalised,
+    /// Σ_j V_j (P_i + P_j) ∇W_ij: the negative adjoint of the divergence Σ_j V_j (u_j − u_i)·∇W_ij
+    /// of the PPE source, so the projection cannot create kinetic energy; momentum-conserving.
+    /// Both are divided by the kernel's lattice moment, so that they are exact for linear
+    /// fields on a square lattice. Off the lattice it is not exact for linear P: a still tank
+    /// stirs itself up where the free surface meets the walls (0.14 m/s after 10 s,
+    /// VALIDATION.md, "Energy").
+    Symmetric,
+}
+
+/// How positions advance over a step.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Advection {
+    /// xⁿ⁺¹ = xⁿ + dt/2 (uⁿ + uⁿ⁺¹).
+    Trapezoid,
+    /// xⁿ⁺¹ = xⁿ + dt uⁿ⁺¹ (symplectic Euler: kick with the forces at xⁿ, then drift).
+    Symplectic,
+}
+
 /// Options of the modified scheme; each deviation from the paper can be switched alone.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -304,6 +328,8 @@ pub struct ModifiedOptions {
     pub xsph: f64,
     /// Morris et al. (1997) wall-distance ratio cap for the no-slip ghost velocity.
     pub no_slip: bool,
+    pub gradient: PressureGradient,
+    pub advection: Advection,
 }
 
 impl Default for ModifiedOptions {
@@ -326,6 +352,8 @@ impl Default for ModifiedOptions {
             density_invariance_in_films: false,
             xsph: 0.0,
             no_slip: true,
+            gradient: PressureGradient::Renormalised,
+            advection: Advection::Trapezoid,
         }
     }
 }

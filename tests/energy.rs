@@ -1,0 +1,103 @@
+//! The energy ledger (`energy.csv`, `summary.json` "energy") and what it shows of the scheme
+//! (issue #12). Coarse runs; VALIDATION.md, "Energy", has the full figures.
+
+mod common;
+use common::*;
+use slidewave::sim::{self, RunOptions};
+
+fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
+    let out = out_dir(name);
+    let s = sim::run(loaded, &RunOptions::new(out.clone(), true)).unwrap();
+    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
+    out
+}
+
+/// Every row of energy.csv: E = KE + PE, and the stage entries add up to the change of E
+/// from the previous row, to round-off; the summary's totals are the columns' sums.
+#[test]
+fn ledger_closes_on_a_standing_wave() {
+    let loaded = scene("standing_wave.ron", &[], Some(0.04), Some(1.0));
+    let out = run(&loaded, "energy_standing_wave");
+    let col = |c: &str| column(&out.join("energy.csv"), c);
+    let (ke, pe, e) = (col("ke"), col("pe"), col("e"));
+    let stages: Vec<Vec<f64>> = ["w_reproject", "w_viscous", "w_pressure", "w_gravity", "pe_drift", "pe_shifting"]
+        .iter()
+        .map(|c| col(c))
+        .collect();
+    assert!(e.len() > 50, "one row per step expected, got {}", e.len());
+    assert_eq!(col("t")[0], 0.0);
+    let scale = pe[0].abs();
+    for k in 1..e.len() {
+        assert!((ke[k] + pe[k] - e[k]).abs() <= 1e-8 * scale, "row {k}: e ≠ ke + pe");
+        let booked: f64 = stages.iter().map(|s| s[k]).sum();
+        // energy.csv carries 10 significant digits: the rows close to that.
+        assert!((e[k] - e[k - 1] - booked).abs() <= 2e-9 * scale, "row {k}: ΔE {} vs booked {booked}", e[k] - e[k - 1]);
+    }
+    let s = summary(&out);
+    let en = &s["energy"];
+    assert!(en["residual_max_relative"].as_f64().unwrap() < 1e-12, "ledger does not close: {en}");
+    let total: f64 = col("w_pressure").iter().sum();
+    assert!((en["pressure"].as_f64().unwrap() - total).abs() <= 1e-6 * total.abs().max(1.0));
+    // Nothing moves but the fluid: no work on bodies, and gravity's work on the velocities
+    // returns as the drift's potential energy up to O(dt²) per step.
+    assert!(col("w_to_bodies").iter().all(|&w| w == 0.0));
+    let (wg, drift) = (en["gravity"].as_f64().unwrap(), en["drift"].as_f64().unwrap());
+    assert!((wg + drift).abs() < 0.01 * wg.abs().max(0.1), "gravity {wg} vs drift {drift}");
+}
+
+/// A block on its slide: the bodies' energy is booked, and the fluid's work on the block is
+/// what the loads of bodies.csv do along its path.
+#[test]
+fn ledger_books_the_block() {
+    let loaded = scene("heinrich_submarine.ron", &[], Some(0.05), Some(0.4));
+    let out = run(&loaded, "energy_block");
+    let col = |c: &str| column(&out.join("energy.csv"), c);
+    let (bke, bpe) = (col("body_ke"), col("body_pe"));
+    let n = bke.len();
+    assert!(bke[0] == 0.0 && bke[n - 1] > 1.0, "block kinetic energy {} → {}", bke[0], bke[n - 1]);
+    assert!(bpe[n - 1] < bpe[0], "the block must lose potential energy as it slides");
+    // Water resists the slide: the fluid does net negative work on the block.
+    let w: f64 = col("w_to_bodies").iter().sum();
+    assert!(w < 0.0, "fluid work on the block {w} J/m");
+    // The block's energy changes by gravity (inside its PE), the fluid's work and friction or
+    // contact (which only remove energy): so ΔE_block ≤ W_fluid.
+    let de = bke[n - 1] + bpe[n - 1] - bke[0] - bpe[0];
+    assert!(de <= w + 1e-6 * bpe[0].abs(), "block gained {de} J/m but the fluid gave it {w}");
+}
+
+/// The symmetric (adjoint) pressure gradient with symplectic advection on a coarse Martin &
+/// Moyce dam break over 3 s: KE + PE of the fluid never rises above its initial value, which
+/// the default renormalised gradient breaks (+745 J/m at dx 0.04 after the far-wall impact;
+/// VALIDATION.md, "Energy").
+#[test]
+fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
+    let set = ["modified.gradient=Symmetric", "modified.advection=Symplectic"];
+    let loaded = scene("dam_break_martin_moyce.ron", &set, Some(0.04), Some(3.0));
+    let out = run(&loaded, "energy_mm_symmetric");
+    let e = column(&out.join("energy.csv"), "e");
+    let rise = e.iter().map(|v| v - e[0]).fold(f64::MIN, f64::max);
+    assert!(rise <= 1e-9 * e[0].abs(), "fluid energy rose by {rise} J/m");
+    let p: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
+    assert!(p < 0.0, "pressure work {p} J/m");
+}
+
+/// Issue #12's still-water target: 10 s at rest, v_max < 5e-3 m/s, bottom pressure within
+/// 1 %, E never rising. The default scheme FAILS: from about 4.5 s the tank stirs itself up
+/// (v_max 0.90 m/s and E + 38.9 J/m at 10 s), the pressure (+22 J/m) and shifting (+19 J/m)
+/// feeding it. Kept, ignored, so the gap stays visible:
+/// `cargo test --release --test energy -- --ignored`.
+#[test]
+#[ignore]
+fn still_water_ten_seconds() {
+    let loaded = scene("still_water.ron", &[], None, Some(10.0));
+    let out = run(&loaded, "energy_still_10s");
+    let s = summary(&out);
+    let vmax = s["final"]["max_speed"].as_f64().unwrap();
+    let rise = s["energy"]["fluid_max_rise"].as_f64().unwrap();
+    let p = column(&out.join("pressure.csv"), "bottom");
+    let exact = 1000.0 * 9.81 * (1.0 - 0.03);
+    let last = *p.last().unwrap();
+    assert!(vmax < 5e-3, "max speed {vmax}");
+    assert!((last - exact).abs() / exact < 0.01, "bottom pressure {last} vs {exact}");
+    assert!(rise <= 0.0, "energy rose by {rise} J/m");
+}
