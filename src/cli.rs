@@ -31,16 +31,33 @@ struct SceneArgs {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Run a scene.
+    /// Run a scene (or, with --resume, continue a run from its latest checkpoint).
     Run {
-        #[command(flatten)]
-        s: SceneArgs,
+        /// Scene file (.ron).
+        #[arg(required_unless_present = "resume")]
+        scene: Option<PathBuf>,
+        /// Particle spacing (m): rescales the whole scene's resolution; h follows.
+        #[arg(long)]
+        dx: Option<f64>,
+        /// Simulated end time (s).
+        #[arg(long = "end-time")]
+        end_time: Option<f64>,
+        /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3.
+        #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
+        set: Vec<String>,
         /// Output directory (default runs/<scene name>).
         #[arg(long)]
         out: Option<PathBuf>,
         /// No progress display.
         #[arg(long)]
         quiet: bool,
+        /// Write a checkpoint into OUT/checkpoint/ every S simulated seconds.
+        #[arg(long = "checkpoint-every", value_name = "S")]
+        checkpoint_every: Option<f64>,
+        /// Continue the run in RUN_DIR from its latest checkpoint (same scene, overrides and
+        /// checkpoint interval as the run that wrote it).
+        #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scene", "dx", "end_time", "set", "out", "checkpoint_every"])]
+        resume: Option<PathBuf>,
     },
     /// Validate a scene without running it; print the particle counts it would create.
     Check {
@@ -139,6 +156,26 @@ enum SweepCmd {
     },
 }
 
+/// Exit code of a run stopped by Ctrl-C or SIGTERM after writing its checkpoint (128 + SIGINT,
+/// as shells report an interrupted command).
+const EXIT_INTERRUPTED: i32 = 130;
+/// Exit code when a second signal ends the run at once, without a checkpoint.
+const EXIT_ABORTED: i32 = 131;
+
+/// The first SIGINT or SIGTERM sets the flag (the run stops at the end of a step); a second one
+/// exits at once.
+fn stop_on_signals() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        // Registered first, so it sees the flag as the previous signal left it.
+        signal_hook::flag::register_conditional_shutdown(sig, EXIT_ABORTED, std::sync::Arc::clone(&stop))
+            .context("cannot install the signal handler")?;
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop)).context("cannot install the signal handler")?;
+    }
+    Ok(stop)
+}
+
 pub fn main() -> anyhow::Result<i32> {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -149,14 +186,37 @@ pub fn main() -> anyhow::Result<i32> {
         }
     };
     match cli.cmd {
-        Cmd::Run { s, out, quiet } => {
-            let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
-            let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
-            let summary = sim::run(&loaded, &RunOptions::new(out_dir.clone(), quiet))?;
+        Cmd::Run { scene, dx, end_time, set, out, quiet, checkpoint_every, resume } => {
+            let (loaded, out_dir) = match (&resume, &scene) {
+                (Some(dir), _) => {
+                    let ck = sim::checkpoint::read(dir)?;
+                    (sim::checkpoint::scene_of(&ck)?, dir.clone())
+                }
+                (None, Some(scene)) => {
+                    let loaded = load_scene(scene, &set, dx, end_time)?;
+                    let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
+                    (loaded, out_dir)
+                }
+                (None, None) => bail!("slidewave run needs a SCENE file or --resume RUN_DIR"),
+            };
+            if let Some(s) = checkpoint_every {
+                if !(s.is_finite() && s > 0.0) {
+                    bail!("--checkpoint-every must be a positive number of seconds (got {s})");
+                }
+            }
+            let mut opts = RunOptions::new(out_dir.clone(), quiet);
+            opts.checkpoint_every = checkpoint_every;
+            opts.resume = resume.is_some();
+            opts.stop = Some(stop_on_signals()?);
+            let summary = sim::run(&loaded, &opts)?;
             if !quiet {
                 println!("wrote {}", out_dir.display());
             }
-            Ok(if summary.status == "ok" { 0 } else { 1 })
+            Ok(match summary.status.as_str() {
+                "ok" => 0,
+                "interrupted" => EXIT_INTERRUPTED,
+                _ => 1,
+            })
         }
         Cmd::Check { s } => {
             let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;

@@ -105,6 +105,21 @@ impl NeighbourList {
         out.len() == nf
     }
 
+    /// All particles in the cell order of the last build (what [`fluid_cell_order`] reads):
+    /// a checkpoint saves it, because the next renumbering of the fluid follows it.
+    ///
+    /// [`fluid_cell_order`]: Self::fluid_cell_order
+    pub fn cell_order(&self) -> &[u32] {
+        &self.sorted
+    }
+
+    /// Sets the cell order a resumed run's next renumbering follows; the pairs stay empty
+    /// until the next build.
+    pub fn restore_cell_order(&mut self, order: &[u32]) {
+        self.sorted.clear();
+        self.sorted.extend_from_slice(order);
+    }
+
     /// Number of particles the list was built for (0 before the first build).
     pub fn queries(&self) -> usize {
         self.store.range.len()

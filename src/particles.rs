@@ -3,7 +3,7 @@
 //! pair's kind is a comparison of its index with `nf`.
 
 /// What a boundary particle belongs to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Owner {
     /// A fixed solid, by its index in the scene.
     Solid(u32),
@@ -12,7 +12,7 @@ pub enum Owner {
 }
 
 /// Per-fluid-particle flag set by the free-surface detection.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[repr(u8)]
 pub enum SurfaceFlag {
     #[default]
@@ -23,7 +23,8 @@ pub enum SurfaceFlag {
     Isolated = 2,
 }
 
-#[derive(Clone, Debug, Default)]
+/// Serialisable whole: a checkpoint saves every array (`sim::checkpoint`).
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Number of fluid particles.
     pub nf: usize,

@@ -2,6 +2,7 @@
 //! probes and writes the output. This is the only module that knows all the others.
 
 mod build;
+pub mod checkpoint;
 mod coupling;
 mod recorder;
 
@@ -42,6 +43,10 @@ pub struct RunOptions {
     /// the run stops at the end of the current step with `status: "interrupted"`.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     pub progress: Option<ProgressFn>,
+    /// Write a checkpoint every this many simulated seconds (`checkpoint`).
+    pub checkpoint_every: Option<f64>,
+    /// Continue from the latest checkpoint in `out_dir` instead of starting at t = 0.
+    pub resume: bool,
 }
 
 impl std::fmt::Debug for RunOptions {
@@ -51,6 +56,8 @@ impl std::fmt::Debug for RunOptions {
             .field("quiet", &self.quiet)
             .field("stop", &self.stop)
             .field("progress", &self.progress.as_ref().map(|_| "callback"))
+            .field("checkpoint_every", &self.checkpoint_every)
+            .field("resume", &self.resume)
             .finish()
     }
 }
@@ -74,12 +81,17 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", opts.out_dir.display()))?;
     let mut b = build(loaded)?;
-    let mut summary = b.summary_header(loaded);
-    let mut rec = Recorder::new(&opts.out_dir, loaded, &b)?;
+    let (mut summary, mut rec, mut t, wall0, mut sched) = if opts.resume {
+        let ck = checkpoint::read(&opts.out_dir)?;
+        let r = checkpoint::restore(ck, loaded, &mut b, &opts.out_dir)?;
+        (r.summary, r.rec, r.t, r.wall_time_s, r.schedule)
+    } else {
+        let mut rec = Recorder::new(&opts.out_dir, loaded, &b)?;
+        rec.sample(0.0, &b, true)?;
+        (b.summary_header(loaded), rec, 0.0, 0.0, checkpoint::Schedule::new(opts.checkpoint_every))
+    };
     let start = Instant::now();
     let bar = progress_bar(opts.quiet);
-    let mut t = 0.0;
-    rec.sample(t, &b, true)?;
     let end = scene.end_time;
     let mut ppe_iters = 0usize;
     let mut last_msg = Instant::now();
@@ -88,7 +100,8 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
         if t >= end - 1e-12 {
             break Ok(());
         }
-        if opts.stop_requested() {
+        // A stop waits for a step after which nothing unsaved carries over (`checkpoint`).
+        if opts.stop_requested() && b.solver.at_fresh_preconditioner() {
             interrupted = true;
             break Ok(());
         }
@@ -105,6 +118,10 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
                 ppe_iters += rep.ppe.iterations;
                 summary.record_step(&rep, t);
                 rec.sample(t, &b, false)?;
+                if sched.due(t) && t < end - 1e-12 && b.solver.at_fresh_preconditioner() {
+                    let wall = wall0 + start.elapsed().as_secs_f64();
+                    checkpoint::write(&opts.out_dir, loaded, &b, &rec, &summary, t, wall, &mut sched)?;
+                }
                 if last_msg.elapsed().as_secs_f64() > 0.25 {
                     last_msg = Instant::now();
                     let wall = start.elapsed().as_secs_f64();
@@ -133,8 +150,17 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
         }
     };
     bar.finish_and_clear();
-    rec.sample(t, &b, true)?;
-    summary.finish(&b, t, start.elapsed().as_secs_f64(), result.as_ref().err().map(|e| e.to_string()));
+    // Only a finished run samples its last state: a failed step has left it half done, and
+    // an interrupted run goes on from here when resumed, writing the rows an uninterrupted
+    // run writes.
+    if result.is_ok() && !interrupted {
+        rec.sample(t, &b, true)?;
+    }
+    if interrupted {
+        let wall = wall0 + start.elapsed().as_secs_f64();
+        checkpoint::write(&opts.out_dir, loaded, &b, &rec, &summary, t, wall, &mut sched)?;
+    }
+    summary.finish(&b, t, wall0 + start.elapsed().as_secs_f64(), result.as_ref().err().map(|e| e.to_string()));
     if interrupted {
         summary.status = "interrupted".into();
         summary.reason = Some(format!("stopped on request at t = {t:.6} s"));

@@ -165,7 +165,7 @@ pub struct BlockDesc {
 }
 
 /// Kinematic state of a block at the end of the last step.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct BodyState {
     /// Centre of mass, world coordinates.
     pub com: Vec2,
@@ -182,7 +182,7 @@ pub struct BodyState {
 /// Per-body force ledger for the last step, N per unit width: what the fluid gave (pressure,
 /// viscous, as handed in) and what the contacts gave (normal and friction parts, split using the
 /// contact normal), averaged over the sub-steps.
-#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ForceLedger {
     pub pressure: Vec2,
     pub viscous: Vec2,
@@ -266,6 +266,7 @@ pub struct Bodies {
 }
 
 mod geometry;
+mod snapshot;
 #[cfg(test)]
 mod tests;
 mod world;

@@ -125,7 +125,8 @@ pub struct SolverConfig {
 }
 
 /// Wall-clock seconds spent in each stage, summed over the run.
-#[derive(Clone, Debug, Default, serde::Serialize)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct StageTimes {
     pub boundaries: f64,
     pub neighbours: f64,
@@ -214,6 +215,18 @@ impl Solver {
             steps: 0,
             dump_ppe: std::env::var_os("SLIDEWAVE_DUMP_PPE").map(std::path::PathBuf::from),
         }
+    }
+
+    /// True where the next step depends on nothing of the solver's past but `steps`,
+    /// `last_acc_max`, the neighbour list's cell order and the particles: its pressure solve
+    /// builds a new preconditioner (the AMG hierarchy is kept for at most
+    /// `solver.amg.reuse_steps` steps), so the hierarchy need not be saved. Checkpoints are
+    /// taken only at such steps (`sim::checkpoint`).
+    pub fn at_fresh_preconditioner(&self) -> bool {
+        use crate::linsolve::Preconditioner;
+        self.cfg.scheme == Scheme::Paper
+            || self.cfg.solve.preconditioner == Preconditioner::Jacobi
+            || !pressure::keeps_hierarchy(&self.cfg.solve.amg, &self.ws, &self.psolver)
     }
 
     pub(crate) fn resize(&mut self, parts: &Particles) {

@@ -205,9 +205,7 @@ impl Solver {
             // The AMG hierarchy is rebuilt only every `reuse_steps` steps or once the
             // iterations have grown by `reuse_growth`; in between (across renumberings of the
             // fluid too) it is retargeted at the new matrix (`AmgHierarchy::retarget`).
-            let amg = &self.cfg.solve.amg;
-            let keep = ws.amg_age + 1 < amg.reuse_steps
-                && (self.psolver.last_info().iterations as f64) <= amg.reuse_growth * ws.amg_base_iterations as f64;
+            let keep = keeps_hierarchy(&self.cfg.solve.amg, ws, &self.psolver);
             let old = keep.then_some(&ws.old_of_new[..]);
             let info = self
                 .psolver
@@ -233,6 +231,16 @@ impl Solver {
         });
         Ok(info)
     }
+}
+
+/// Whether the next AMG solve keeps the hierarchy of the last one (else it builds a new one).
+pub(crate) fn keeps_hierarchy(
+    amg: &crate::linsolve::AmgParams,
+    ws: &super::Workspace,
+    psolver: &crate::linsolve::PressureSolver,
+) -> bool {
+    ws.amg_age + 1 < amg.reuse_steps
+        && (psolver.last_info().iterations as f64) <= amg.reuse_growth * ws.amg_base_iterations as f64
 }
 
 /// Writes a linear system as text: `n nnz`, then row_ptr, col_idx, values, b and x0, one line each.

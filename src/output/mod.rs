@@ -28,6 +28,27 @@ impl Series {
         Ok(Series { w, path: path.to_path_buf() })
     }
 
+    /// Reopens a series a checkpoint left at `len` bytes: what was written after the checkpoint
+    /// is cut off, and rows are appended from there.
+    pub fn reopen(path: &Path, len: u64) -> std::io::Result<Self> {
+        let f = std::fs::OpenOptions::new().write(true).open(path)?;
+        let now = f.metadata()?.len();
+        if now < len {
+            return Err(std::io::Error::other(format!(
+                "it has {now} bytes, fewer than the {len} it had at the checkpoint"
+            )));
+        }
+        f.set_len(len)?;
+        let mut f = f;
+        std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
+        Ok(Series { w: BufWriter::new(f), path: path.to_path_buf() })
+    }
+
+    /// Bytes written so far (every row is flushed).
+    pub fn bytes(&self) -> std::io::Result<u64> {
+        Ok(self.w.get_ref().metadata()?.len())
+    }
+
     /// Writes one row; `None` values are written as empty fields (no value, e.g. a dry gauge).
     pub fn row(&mut self, t: f64, values: &[Option<f64>]) -> std::io::Result<()> {
         write!(self.w, "{t:.9}")?;

@@ -1,17 +1,19 @@
 //! `summary.json`: what ran, how long, how the pressure solves went, and how it ended.
 
 use crate::isph::StageTimes;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Counts {
     pub fluid: usize,
     pub wall: usize,
     pub body: usize,
 }
 
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct PpeStats {
     pub iterations_mean: f64,
     pub iterations_max: usize,
@@ -27,7 +29,8 @@ pub struct PpeStats {
     pub preconditioner_builds: usize,
 }
 
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct FinalState {
     /// m/s.
     pub max_speed: f64,
@@ -40,7 +43,8 @@ pub struct FinalState {
     pub escaped: usize,
 }
 
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Summary {
     pub scene: String,
     pub scene_file: String,

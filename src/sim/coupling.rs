@@ -38,6 +38,13 @@ impl RapierCoupling {
         RapierCoupling { bodies, substeps, members, loads: vec![FluidLoad::default(); n], shape0, shape, c0 }
     }
 
+    /// Puts the bodies back to a checkpoint's state (`Bodies::snapshot`).
+    pub(crate) fn restore(&mut self, bytes: &[u8]) -> Result<(), crate::bodies::BodyError> {
+        self.bodies.restore(bytes)?;
+        self.place_shape();
+        Ok(())
+    }
+
     /// Moves the block's shape to its current pose.
     fn place_shape(&mut self) {
         let (t, angle) = self.bodies.pose(0);

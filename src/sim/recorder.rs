@@ -30,13 +30,87 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> anyhow::Error + '_ {
     move |e| anyhow::anyhow!("cannot write {}: {e}", path.display())
 }
 
+/// What a checkpoint keeps of the recorder: when each probe samples next, what has been
+/// written, and each series' length in bytes (by file name), to cut it back to on resume.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct RecorderState {
+    pub next_probe: f64,
+    pub next_front: f64,
+    pub next_frame: f64,
+    pub frames: Vec<(f64, String)>,
+    pub profiles_done: usize,
+    pub written: Vec<String>,
+    pub series_len: std::collections::BTreeMap<String, u64>,
+}
+
 impl Recorder {
     pub fn new(dir: &Path, loaded: &LoadedScene, b: &Built) -> anyhow::Result<Self> {
+        Self::open_all(dir, loaded, b, None)
+    }
+
+    /// The recorder of a resumed run: every series is cut back to its length at the
+    /// checkpoint and appended to.
+    pub fn resume(dir: &Path, loaded: &LoadedScene, b: &Built, st: &RecorderState) -> anyhow::Result<Self> {
+        let mut r = Self::open_all(dir, loaded, b, Some(&st.series_len))?;
+        r.next_probe = st.next_probe;
+        r.next_front = st.next_front;
+        r.next_frame = st.next_frame;
+        r.frames = st.frames.clone();
+        r.profiles_done = st.profiles_done;
+        r.written = st.written.clone();
+        Ok(r)
+    }
+
+    /// Every open series: a new output file is one more entry here and in `open_all`.
+    fn series(&self) -> Vec<&Series> {
+        [
+            self.gauges.as_ref(),
+            self.front.as_ref(),
+            self.pressure.as_ref(),
+            self.runup.as_ref().map(|r| &r.0),
+            self.bodies.as_ref(),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
+    }
+
+    pub fn state(&self) -> anyhow::Result<RecorderState> {
+        let mut series_len = std::collections::BTreeMap::new();
+        for s in self.series() {
+            let name = s.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            series_len.insert(name, s.bytes().map_err(io(&s.path))?);
+        }
+        Ok(RecorderState {
+            next_probe: self.next_probe,
+            next_front: self.next_front,
+            next_frame: self.next_frame,
+            frames: self.frames.clone(),
+            profiles_done: self.profiles_done,
+            written: self.written.clone(),
+            series_len,
+        })
+    }
+
+    fn open_all(
+        dir: &Path,
+        loaded: &LoadedScene,
+        b: &Built,
+        resume: Option<&std::collections::BTreeMap<String, u64>>,
+    ) -> anyhow::Result<Self> {
         let s = &loaded.scene;
         let o = &s.output;
         let open = |name: &str, header: Vec<String>| -> anyhow::Result<Series> {
             let p = dir.join(name);
-            Series::create(&p, &header).map_err(io(&p))
+            match resume {
+                None => Series::create(&p, &header).map_err(io(&p)),
+                Some(lens) => {
+                    let len = lens.get(name).ok_or_else(|| {
+                        anyhow::anyhow!("the checkpoint has no length for {}: it was not written then", p.display())
+                    })?;
+                    Series::reopen(&p, *len).map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", p.display()))
+                }
+            }
         };
         let mut written = vec![];
         let gauges = if o.gauges.is_empty() {
