@@ -44,11 +44,6 @@ impl Series {
         Ok(Series { w: BufWriter::new(f), path: path.to_path_buf() })
     }
 
-    /// Bytes written so far (every row is flushed).
-    pub fn bytes(&self) -> std::io::Result<u64> {
-        Ok(self.w.get_ref().metadata()?.len())
-    }
-
     /// Writes one row; `None` values are written as empty fields (no value, e.g. a dry gauge).
     pub fn row(&mut self, t: f64, values: &[Option<f64>]) -> std::io::Result<()> {
         write!(self.w, "{t:.9}")?;

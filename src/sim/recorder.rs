@@ -61,25 +61,15 @@ impl Recorder {
         Ok(r)
     }
 
-    /// Every open series: a new output file is one more entry here and in `open_all`.
-    fn series(&self) -> Vec<&Series> {
-        [
-            self.gauges.as_ref(),
-            self.front.as_ref(),
-            self.pressure.as_ref(),
-            self.runup.as_ref().map(|r| &r.0),
-            self.bodies.as_ref(),
-        ]
-        .into_iter()
-        .flatten()
-        .collect()
-    }
-
+    /// The series are the top-level files in `written` (profiles live in `profiles/`), so a
+    /// new series is saved once it is listed there. Every row is flushed: a file's length on
+    /// disk is what has been written.
     pub fn state(&self) -> anyhow::Result<RecorderState> {
         let mut series_len = std::collections::BTreeMap::new();
-        for s in self.series() {
-            let name = s.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            series_len.insert(name, s.bytes().map_err(io(&s.path))?);
+        for name in self.written.iter().filter(|n| !n.contains('/')) {
+            let p = self.dir.join(name);
+            let len = std::fs::metadata(&p).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?.len();
+            series_len.insert(name.clone(), len);
         }
         Ok(RecorderState {
             next_probe: self.next_probe,
