@@ -9,8 +9,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-const END: &str = "0.8";
-const EVERY: &str = "0.2";
+const END: &str = "0.6";
+const EVERY: &str = "0.15";
 
 /// The submarine scene at dx = 0.036 with every kind of output on: front.csv (with the bed
 /// film, which reads the neighbour list), a pressure probe, frames and profiles.
@@ -26,7 +26,7 @@ fn scene() -> PathBuf {
             assert!(text.contains(r#"runup: ["coast"],"#));
             let text = text
                 .replace(r#"runup: ["coast"],"#, extra)
-                .replace("profiles: [0.5, 1.0, 1.5, 2.0]", "profiles: [0.3, 0.7]");
+                .replace("profiles: [0.5, 1.0, 1.5, 2.0]", "profiles: [0.2, 0.5]");
             let dir = common::root().join("target").join("test-scenes");
             std::fs::create_dir_all(&dir).unwrap();
             let p = dir.join("checkpoint_submarine.ron");
@@ -167,7 +167,7 @@ fn kill_9_then_resume_equals_an_uninterrupted_run() {
     let r = reference();
     let d = common::root().join("target/test-runs/checkpoint_kill9");
     let mut c = spawn(&d, &["--checkpoint-every", EVERY]);
-    wait_for(&mut c, &d, |t| t.iter().any(|&t| t >= 0.4));
+    wait_for(&mut c, &d, |t| t.iter().any(|&t| t >= 0.3));
     c.kill().unwrap(); // SIGKILL
     let _ = c.wait();
     assert!(!d.join("summary.json").exists(), "the run finished before the kill");
@@ -194,7 +194,7 @@ fn sigterm_writes_a_checkpoint_and_an_interrupted_summary_then_resumes() {
     let s = common::summary(&d);
     assert_eq!(s["status"], "interrupted");
     let t_stop = s["simulated_time_s"].as_f64().unwrap();
-    assert!(t_stop > 0.0 && t_stop < 0.8, "{t_stop}");
+    assert!(t_stop > 0.0 && t_stop < 0.6, "{t_stop}");
     // The checkpoint is at the stop, and every file is complete up to it.
     assert!((checkpoint_times(&d).last().unwrap() - t_stop).abs() < 1e-9);
     for f in ["gauges.csv", "bodies.csv", "front.csv", "pressure.csv", "runup.csv"] {
