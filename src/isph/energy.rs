@@ -13,7 +13,7 @@
 //! schedule (the run's output is deterministic for a given thread count).
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One step's energy budget (J/m). Works are positive when they add energy to the fluid.
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
@@ -146,8 +146,9 @@ impl Sums {
     }
 }
 
-/// Running totals of the ledger over a run, for `summary.json`.
-#[derive(Clone, Debug, Default, Serialize)]
+/// Running totals of the ledger over a run, for `summary.json` (and a checkpoint's summary).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct EnergyTotals {
     /// E = KE + PE of the fluid, and of fluid and bodies, at t = 0 (J/m).
     pub fluid_initial: f64,
