@@ -98,7 +98,7 @@ fn outputs(dir: &Path) -> Vec<PathBuf> {
 fn assert_same_outputs(a: &Path, b: &Path) {
     let (fa, fb) = (outputs(a), outputs(b));
     assert_eq!(fa, fb, "{} and {} wrote different files", a.display(), b.display());
-    for want in ["gauges.csv", "bodies.csv", "front.csv", "pressure.csv", "runup.csv"] {
+    for want in ["gauges.csv", "bodies.csv", "front.csv", "pressure.csv", "runup.csv", "energy.csv"] {
         assert!(fa.contains(&PathBuf::from(want)), "{want} missing");
     }
     assert!(fa.iter().filter(|p| p.starts_with("frames")).count() >= 3);
@@ -107,7 +107,7 @@ fn assert_same_outputs(a: &Path, b: &Path) {
         assert!(x == y, "{} differs between {} and {}", f.display(), a.display(), b.display());
     }
     let (sa, sb) = (common::summary(a), common::summary(b));
-    for k in ["status", "steps", "simulated_time_s", "dt_min_s", "dt_max_s", "dt_limits", "final", "diagnostics"] {
+    for k in ["status", "steps", "simulated_time_s", "dt_min_s", "dt_max_s", "dt_limits", "final", "diagnostics", "energy"] {
         assert_eq!(sa[k], sb[k], "summary.json field {k}");
     }
     for k in ["iterations_mean", "iterations_max", "residual_max", "preconditioner_builds", "unconverged_steps"] {
@@ -197,7 +197,7 @@ fn sigterm_writes_a_checkpoint_and_an_interrupted_summary_then_resumes() {
     assert!(t_stop > 0.0 && t_stop < 0.6, "{t_stop}");
     // The checkpoint is at the stop, and every file is complete up to it.
     assert!((checkpoint_times(&d).last().unwrap() - t_stop).abs() < 1e-9);
-    for f in ["gauges.csv", "bodies.csv", "front.csv", "pressure.csv", "runup.csv"] {
+    for f in ["gauges.csv", "bodies.csv", "front.csv", "pressure.csv", "runup.csv", "energy.csv"] {
         let t = parse_csv(&d.join(f));
         assert!(t.len() > 1 && *t.last().unwrap() <= t_stop + 1e-9, "{f}");
     }
@@ -273,7 +273,7 @@ fn a_diverging_run_stops_with_a_diagnosis_and_intact_outputs() {
     assert!(reason.contains("at t = "), "{reason}");
     let t_fail = s["simulated_time_s"].as_f64().unwrap();
     // One row per completed step (dt = probe interval) plus t = 0, none after the failure.
-    for f in ["gauges.csv", "pressure.csv", "runup.csv", "bodies.csv"] {
+    for f in ["gauges.csv", "pressure.csv", "runup.csv", "bodies.csv", "energy.csv"] {
         let t = parse_csv(&d.join(f));
         assert_eq!(t.len() as u64, steps + 1, "{f}");
         assert!((t.last().unwrap() - t_fail).abs() < 1e-9, "{f}");
