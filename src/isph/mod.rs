@@ -17,14 +17,16 @@ mod predict;
 mod pressure;
 mod step;
 mod surface;
+mod viscous;
 
 pub use step::StepReport;
+pub use viscous::RheologyStats;
 
 use crate::kernel::Kernel;
 use crate::linsolve::{CsrMatrix, PressureSolver, SolveParams};
 use crate::neighbours::{NeighbourList, Periodic};
 use crate::particles::Particles;
-use crate::scene::{ModifiedOptions, PaperOptions, Rheology, Scheme, TimeOptions};
+use crate::scene::{ModifiedOptions, PairMean, PaperOptions, Rheology, Scheme, TimeOptions};
 use std::time::Instant;
 
 /// Fluid force on one body for one step, per unit width.
@@ -92,6 +94,8 @@ pub enum StepError {
     Pressure { t: f64, what: String },
     #[error("rigid-body step failed at t = {t:.6} s: {what}")]
     Bodies { t: f64, what: String },
+    #[error("implicit viscous solve failed at t = {t:.6} s: {what}")]
+    Viscous { t: f64, what: String },
 }
 
 impl StepError {
@@ -99,6 +103,7 @@ impl StepError {
     pub(crate) fn at(self, t: f64) -> Self {
         match self {
             StepError::Pressure { what, .. } => StepError::Pressure { t, what },
+            StepError::Viscous { what, .. } => StepError::Viscous { t, what },
             e => e,
         }
     }
@@ -114,6 +119,9 @@ pub struct SolverConfig {
     pub rho0: f64,
     pub mu: f64,
     pub rheology: Rheology,
+    /// Backward-Euler viscous step (`fluid.implicit_viscosity`).
+    pub implicit_viscosity: bool,
+    pub pair_mean: PairMean,
     pub modified: ModifiedOptions,
     pub paper: PaperOptions,
     pub time: TimeOptions,
@@ -183,6 +191,7 @@ pub(crate) struct Workspace {
     pub scratch1: Vec<f64>,
     pub scratch_flags: Vec<crate::particles::SurfaceFlag>,
     pub loads: Vec<BodyLoad>,
+    pub visc: viscous::ViscousWork,
 }
 
 /// The ISPH solver: configuration, neighbour list, the PPE matrix and solver, scratch.
@@ -196,6 +205,8 @@ pub struct Solver {
     /// Largest fluid acceleration of the last step (m/s²), for the force time-step limit.
     pub last_acc_max: f64,
     pub steps: usize,
+    /// Shear-rate evaluations and the effective-viscosity range over the run.
+    pub rheology: RheologyStats,
     /// `SLIDEWAVE_DUMP_PPE=DIR`: write every 50th PPE (matrix, rhs, warm start) there, for
     /// tuning the linear solver on real matrices. Read once, at construction.
     dump_ppe: Option<std::path::PathBuf>,
@@ -212,6 +223,7 @@ impl Solver {
             times: StageTimes::default(),
             last_acc_max: 0.0,
             steps: 0,
+            rheology: RheologyStats::default(),
             dump_ppe: std::env::var_os("SLIDEWAVE_DUMP_PPE").map(std::path::PathBuf::from),
         }
     }

@@ -3,8 +3,7 @@
 use super::{timed, Coupling, Solver, StepError};
 use crate::linsolve::SolveInfo;
 use crate::particles::{Particles, SurfaceFlag};
-use crate::rheology::max_viscosity;
-use crate::scene::Scheme;
+use crate::scene::{Rheology, Scheme};
 use rayon::prelude::*;
 
 /// What one step did, for progress, `summary.json` and diagnostics.
@@ -26,13 +25,16 @@ pub struct StepReport {
 
 impl Solver {
     /// dt = min(CFL·h/V_max, f·sqrt(h/|a|_max), v·h²/ν_max, dt_max, fraction·dx/V_body)
-    /// (DESIGN.md §2.2 item 8); the paper's scheme uses 0.1·dx/V_max and 0.1·dx²/ν.
+    /// (DESIGN.md §2.2 item 8); the paper's scheme uses 0.1·dx/V_max and 0.1·dx²/ν. The
+    /// viscous limit is the Newtonian one here; a non-Newtonian fluid's is applied once its
+    /// viscosity field of the step is known (`Solver::viscous_dt`), and an implicit viscous
+    /// step has none.
     pub fn choose_dt(&self, parts: &Particles, body_speed: f64) -> (f64, &'static str) {
         let nf = parts.nf;
         let vmax = parts.vel[..nf].par_iter().map(|u| u[0] * u[0] + u[1] * u[1]).reduce(|| 0.0, f64::max).sqrt();
         let c = &self.cfg;
         let h = c.kernel.h;
-        let nu = max_viscosity(&c.rheology, c.mu) / c.rho0;
+        let nu = if c.rheology == Rheology::Newtonian && !c.implicit_viscosity { c.mu / c.rho0 } else { 0.0 };
         let mut best = (c.time.dt_max, "dt_max");
         let mut take = |dt: f64, why: &'static str| {
             if dt.is_finite() && dt > 0.0 && dt < best.0 {
@@ -60,7 +62,7 @@ impl Solver {
     /// Advances fluid and bodies from t to t + dt.
     pub fn step(&mut self, parts: &mut Particles, bodies: &mut dyn Coupling, t: f64) -> Result<StepReport, StepError> {
         self.resize(parts);
-        let (dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
+        let (mut dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
         if dt < self.cfg.time.dt_min {
             return Err(StepError::TimeStepCollapse { t, dt, limit: dt_limit });
         }
@@ -87,6 +89,17 @@ impl Solver {
             self.ws.pos0.copy_from_slice(&parts.pos[..nf]);
             self.ws.vel0.copy_from_slice(&parts.vel[..nf]);
         });
+        // μ_i from this step's velocities and neighbours, before dt is final: a non-Newtonian
+        // fluid's viscous limit uses this step's largest μ_i, not the cap.
+        timed(&mut times.predict, || self.update_viscosity(parts));
+        if let Some(dtv) = self.viscous_dt().filter(|&d| d < dt) {
+            dt = dtv;
+            (rep.dt, rep.dt_limit) = (dt, "viscous");
+            if dt < self.cfg.time.dt_min {
+                self.times = times;
+                return Err(StepError::TimeStepCollapse { t, dt, limit: "viscous" });
+            }
+        }
         match self.cfg.scheme {
             Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
             Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
@@ -134,10 +147,11 @@ impl Solver {
         times: &mut super::StageTimes,
     ) -> Result<(), StepError> {
         let g = if self.cfg.modified.gravity_outside_ppe { [0.0, 0.0] } else { self.cfg.gravity };
-        timed(&mut times.predict, || {
-            self.update_viscosity(parts);
-            self.predict(parts, dt, g);
-        });
+        if self.cfg.implicit_viscosity {
+            timed(&mut times.predict, || self.predict_inviscid(parts, dt, g));
+        } else {
+            timed(&mut times.predict, || self.predict(parts, dt, g));
+        }
         timed(&mut times.surface, || {
             self.detect_surface(parts, None);
             self.surface_pressure(parts);
@@ -149,6 +163,9 @@ impl Solver {
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
         self.last_acc_max = timed(&mut times.correct, || self.correct_modified(parts, dt));
+        if self.cfg.implicit_viscosity {
+            self.last_acc_max = timed(&mut times.predict, || self.viscous_implicit(parts, dt))?;
+        }
         Ok(())
     }
 
@@ -163,7 +180,6 @@ impl Solver {
         // Steps 1–2: u** = uⁿ + dt (g + viscous), x** = xⁿ + dt u**.
         let g = self.cfg.gravity;
         timed(&mut times.predict, || {
-            self.update_viscosity(parts);
             self.predict(parts, dt, g);
             let (x0, us) = (&self.ws.pos0, &self.ws.u_star);
             parts.pos[..nf].par_iter_mut().enumerate().for_each(|(i, x)| {

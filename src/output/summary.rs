@@ -40,6 +40,20 @@ pub struct FinalState {
     pub escaped: usize,
 }
 
+/// The effective viscosity over the run (Pa·s): min, max and mean over fluid particles and
+/// steps. A Newtonian fluid reports its μ and no shear-rate evaluation.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ViscosityRange {
+    pub law: String,
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    pub strain_rate_evaluations: u64,
+    /// Steps solved with the implicit viscous step, and their mean CG iterations.
+    pub implicit_solves: u64,
+    pub implicit_iterations_mean: f64,
+}
+
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Summary {
     pub scene: String,
@@ -70,6 +84,7 @@ pub struct Summary {
     pub reprojected_particles: usize,
     #[serde(rename = "final")]
     pub final_state: FinalState,
+    pub viscosity: ViscosityRange,
     pub outputs: Vec<String>,
     /// Peak resident memory of the process (MiB), where the OS reports it (Linux).
     pub peak_memory_mib: Option<f64>,

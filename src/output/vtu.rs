@@ -6,9 +6,11 @@ use std::fmt::Write as _;
 use std::io::Write;
 use std::path::Path;
 
-/// Writes one frame with point data: velocity, pressure, kind (0 fluid, 1 wall, 2 body) and
-/// the surface flag.
-pub fn write_frame(path: &Path, parts: &Particles, kinds: &[u8]) -> std::io::Result<()> {
+/// Writes one frame with point data: velocity, pressure, kind (0 fluid, 1 wall, 2 body), the
+/// surface flag and, given `viscosity` (non-Newtonian fluids), the effective viscosity μ_i
+/// (Pa·s; 0 on boundary particles, and on fluid in the frame before the first step). A Newtonian fluid's frames
+/// have no viscosity array, so they are the same bytes as before the array existed.
+pub fn write_frame(path: &Path, parts: &Particles, kinds: &[u8], viscosity: Option<&[f64]>) -> std::io::Result<()> {
     let n = parts.n();
     let mut s = String::with_capacity(n * 80);
     let _ = writeln!(s, "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">");
@@ -28,6 +30,13 @@ pub fn write_frame(path: &Path, parts: &Particles, kinds: &[u8]) -> std::io::Res
     for i in 0..n {
         let f = if i < parts.nf { parts.flag[i] } else { SurfaceFlag::Interior };
         let _ = writeln!(s, "{}", f as u8);
+    }
+    if let Some(mu) = viscosity {
+        s.push_str("</DataArray>\n<DataArray type=\"Float64\" Name=\"viscosity\" format=\"ascii\">\n");
+        for i in 0..n {
+            let m = if i < parts.nf { mu.get(i).copied().unwrap_or(0.0) } else { 0.0 };
+            let _ = writeln!(s, "{m:.6e}");
+        }
     }
     s.push_str("</DataArray>\n</PointData>\n<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n");
     for p in &parts.pos {

@@ -90,16 +90,42 @@ pub struct Fluid {
     /// Dynamic viscosity μ (Pa·s) for the Newtonian model; the base viscosity otherwise.
     pub viscosity: f64,
     pub rheology: Rheology,
+    /// Solve the viscous term implicitly (backward Euler, `isph::viscous`): no viscous time
+    /// step limit, for yield-stress fluids whose capped viscosity would make the explicit
+    /// limit h²/ν impractically small. Modified scheme only.
+    pub implicit_viscosity: bool,
+    /// How a non-Newtonian pair's viscosity is formed from μ_i and μ_j in the viscous term.
+    pub pair_mean: PairMean,
 }
 
 impl Default for Fluid {
     fn default() -> Self {
-        Fluid { density: 1000.0, viscosity: 1.0e-3, rheology: Rheology::Newtonian }
+        Fluid {
+            density: 1000.0,
+            viscosity: 1.0e-3,
+            rheology: Rheology::Newtonian,
+            implicit_viscosity: false,
+            pair_mean: PairMean::Harmonic,
+        }
     }
 }
 
-/// Viscosity law μ(γ̇). Non-Newtonian laws cap μ at `mu_max` so the viscous time-step limit
-/// stays usable.
+/// The pair viscosity μ_ij of the Morris viscous term for non-Newtonian laws (a Newtonian
+/// fluid has μ_i = μ_j and keeps the sum μ_i + μ_j = 2μ_ij bit for bit).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum PairMean {
+    /// μ_ij = 2 μ_i μ_j/(μ_i + μ_j): the shear stress is continuous across a pair, so the
+    /// softer side sets the flux, as for diffusion with a discontinuous coefficient
+    /// (Patankar 1980, §4.2-3). The default.
+    Harmonic,
+    /// μ_ij = (μ_i + μ_j)/2 (Morris et al. 1997's form): next to a plug it lets the capped
+    /// plug viscosity leak into the yielded neighbour (VALIDATION.md, "Rheology").
+    Arithmetic,
+}
+
+/// Viscosity law μ(γ̇), γ̇ = sqrt(2 D:D). Non-Newtonian laws cap μ at `mu_max`: with the
+/// explicit viscous term it bounds the time step (h²/ν), and it is the viscosity of an
+/// unyielded region (the regularisation, with Papanastasiou's `m`, of a yield stress).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub enum Rheology {
     Newtonian,

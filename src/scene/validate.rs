@@ -2,7 +2,7 @@
 //! and, where the field is written in the file, its line.
 
 use super::geometry::{ccw, is_convex, solid_geometry};
-use super::{Motion, Region, Scene, SceneError};
+use super::{Motion, Region, Rheology, Scene, SceneError, Scheme};
 use std::path::Path;
 
 /// First line (1-based) where `key:` is written, searching for the last component of a path.
@@ -42,6 +42,7 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
     positive("width", s.width)?;
     positive("fluid.density", s.fluid.density)?;
     non_negative("fluid.viscosity", s.fluid.viscosity)?;
+    validate_rheology(s, &bad)?;
     if !(1.0..=2.5).contains(&s.h_factor) {
         return Err(bad("h_factor", format!("must lie in [1, 2.5] (got {})", s.h_factor)));
     }
@@ -138,6 +139,45 @@ pub fn validate(s: &Scene, path: &Path, text: &str) -> Result<(), SceneError> {
                 }
             }
         }
+    }
+    Ok(())
+}
+
+/// The law's parameters: K, n, μ_max and m positive, τ_y and μ_p zero or positive; the
+/// implicit viscous step exists in the modified scheme only.
+fn validate_rheology(s: &Scene, bad: &dyn Fn(&str, String) -> SceneError) -> Result<(), SceneError> {
+    let check = |field: &str, v: f64, zero_ok: bool| -> Result<(), SceneError> {
+        let ok = v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0));
+        if ok {
+            Ok(())
+        } else {
+            let what = if zero_ok { "zero or positive" } else { "positive" };
+            Err(bad(&format!("fluid.rheology.{field}"), format!("must be {what} and finite (got {v})")))
+        }
+    };
+    match s.fluid.rheology {
+        Rheology::Newtonian => {}
+        Rheology::PowerLaw { k, n, mu_max } => {
+            check("k", k, false)?;
+            check("n", n, false)?;
+            check("mu_max", mu_max, false)?;
+        }
+        Rheology::BinghamPapanastasiou { mu_p, tau_y, m, mu_max } => {
+            check("mu_p", mu_p, true)?;
+            check("tau_y", tau_y, true)?;
+            check("m", m, false)?;
+            check("mu_max", mu_max, false)?;
+        }
+        Rheology::HerschelBulkley { k, n, tau_y, m, mu_max } => {
+            check("k", k, false)?;
+            check("n", n, false)?;
+            check("tau_y", tau_y, true)?;
+            check("m", m, false)?;
+            check("mu_max", mu_max, false)?;
+        }
+    }
+    if s.fluid.implicit_viscosity && s.scheme != Scheme::Modified {
+        return Err(bad("fluid.implicit_viscosity", "the implicit viscous step needs `scheme: Modified`".into()));
     }
     Ok(())
 }

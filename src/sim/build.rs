@@ -50,6 +50,8 @@ pub fn solver_config(s: &Scene) -> SolverConfig {
         rho0: s.fluid.density,
         mu: s.fluid.viscosity,
         rheology: s.fluid.rheology.clone(),
+        implicit_viscosity: s.fluid.implicit_viscosity,
+        pair_mean: s.fluid.pair_mean,
         modified: s.modified.clone(),
         paper: s.paper.clone(),
         time: s.time.clone(),

@@ -216,7 +216,7 @@ impl Recorder {
                 self.next_frame = ((t / dtf + eps).floor() * dtf + dtf).max(self.scene.output.frames_start);
                 let name = format!("frame_{:05}.vtu", self.frames.len());
                 let p = self.dir.join("frames").join(&name);
-                vtu::write_frame(&p, &b.parts, &b.kinds).map_err(io(&p))?;
+                vtu::write_frame(&p, &b.parts, &b.kinds, b.solver.viscosity_field()).map_err(io(&p))?;
                 self.frames.push((t, name));
                 let pvd = self.dir.join("frames").join("frames.pvd");
                 vtu::write_pvd(&pvd, &self.frames).map_err(io(&pvd))?;
@@ -296,6 +296,7 @@ impl Summary {
             surface_particles: parts.flag.iter().filter(|&&f| f == SurfaceFlag::Surface).count(),
             escaped,
         };
+        self.viscosity = viscosity_range(&b.solver);
         self.simulated_time_s = t;
         self.wall_time_s = wall;
         self.stages = b.solver.times.clone();
@@ -306,5 +307,23 @@ impl Summary {
                 self.reason = Some(r);
             }
         }
+    }
+}
+
+/// The run's effective-viscosity range; a Newtonian fluid's is its μ.
+fn viscosity_range(solver: &crate::isph::Solver) -> crate::output::summary::ViscosityRange {
+    let c = &solver.cfg;
+    let st = &solver.rheology;
+    let law = format!("{:?}", c.rheology).split([' ', '{']).next().unwrap_or_default().to_string();
+    let (min, max, mean) =
+        if st.mu_samples == 0 { (c.mu, c.mu, c.mu) } else { (st.mu_min, st.mu_max, st.mu_sum / st.mu_samples as f64) };
+    crate::output::summary::ViscosityRange {
+        law,
+        min,
+        max,
+        mean,
+        strain_rate_evaluations: st.strain_rate_evaluations,
+        implicit_solves: st.implicit_solves,
+        implicit_iterations_mean: st.implicit_iterations as f64 / st.implicit_solves.max(1) as f64,
     }
 }
