@@ -1,4 +1,6 @@
-//! Viscosity laws μ(γ̇) for the fluid, γ̇ = sqrt(2 D:D) the shear rate.
+//! Viscosity laws μ(γ̇) for the fluid, γ̇ = sqrt(2 D:D) the shear rate. The solver's side (the
+//! shear rate from the SPH velocity gradient, the pair viscosity, the time-step limit and the
+//! implicit viscous step) is `isph::viscous`.
 
 use crate::scene::Rheology;
 
@@ -6,7 +8,8 @@ use crate::scene::Rheology;
 ///
 /// Power law μ = K γ̇^(n−1); Bingham–Papanastasiou μ = μ_p + τ_y(1 − e^(−mγ̇))/γ̇
 /// (Papanastasiou 1987); Herschel–Bulkley regularised the same way. Non-Newtonian values are
-/// capped at `mu_max`, which also bounds the viscous time step.
+/// capped at `mu_max`: the viscosity of the unyielded material, and of a power-law fluid
+/// where γ̇ → 0 (shear-thinning n < 1).
 pub fn viscosity(law: &Rheology, mu_newtonian: f64, gamma_dot: f64) -> f64 {
     let g = gamma_dot.max(1e-12);
     let yield_part = |tau_y: f64, m: f64| tau_y * (1.0 - (-m * g).exp()) / g;
@@ -17,16 +20,6 @@ pub fn viscosity(law: &Rheology, mu_newtonian: f64, gamma_dot: f64) -> f64 {
         Rheology::HerschelBulkley { k, n, tau_y, m, mu_max } => {
             (k * g.powf(n - 1.0) + yield_part(tau_y, m)).min(mu_max)
         }
-    }
-}
-
-/// Largest viscosity the law can give (for the viscous time-step limit).
-pub fn max_viscosity(law: &Rheology, mu_newtonian: f64) -> f64 {
-    match *law {
-        Rheology::Newtonian => mu_newtonian,
-        Rheology::PowerLaw { mu_max, .. }
-        | Rheology::BinghamPapanastasiou { mu_max, .. }
-        | Rheology::HerschelBulkley { mu_max, .. } => mu_max,
     }
 }
 

@@ -272,9 +272,9 @@ fn implicit_against_explicit() {
 /// Mei 1989; Matson & Hogg 2007), whose area ∫ h = (2/3) sqrt(2τ_y/(ρg)) x_f^(3/2) per
 /// side is the column's. Returns the relative errors and the front's motion over the last
 /// second (m).
-fn slump(dx: f64) -> (f64, f64, f64) {
-    let loaded = scene("bingham_dam_break.ron", &[], Some(dx), None);
-    let out = out_dir(&format!("bingham_slump_{dx}"));
+fn slump(dx: f64, set: &[&str]) -> (f64, f64, f64) {
+    let loaded = scene("bingham_dam_break.ron", set, Some(dx), None);
+    let out = out_dir(&format!("bingham_slump_{dx}_{}", set.join("_")));
     let s = sim::run(&loaded, &RunOptions::new(out.clone(), true)).unwrap();
     assert_eq!(s.status, "ok", "{:?}", s.reason);
     let tau_y = match loaded.scene.fluid.rheology {
@@ -295,7 +295,7 @@ fn slump(dx: f64) -> (f64, f64, f64) {
     let moved = last - front[k1];
     let (ef, eh) = (last / xf - 1.0, col.last().unwrap() / h0 - 1.0);
     eprintln!(
-        "Bingham slump dx {dx}: run-out {last:.4} m vs {xf:.4} m ({:+.1} %), height {:.4} m vs {h0:.4} m ({:+.1} %), front moved {moved:.2e} m in the last second, final max speed {:.2e} m/s, {} steps, wall {:.1} s",
+        "Bingham slump dx {dx} {set:?}: run-out {last:.4} m vs {xf:.4} m ({:+.1} %), height {:.4} m vs {h0:.4} m ({:+.1} %), front moved {moved:.2e} m in the last second, final max speed {:.2e} m/s, {} steps, wall {:.1} s",
         ef * 100.0,
         col.last().unwrap(),
         eh * 100.0,
@@ -311,7 +311,7 @@ fn slump(dx: f64) -> (f64, f64, f64) {
 #[test]
 fn bingham_slump_stops_at_the_yield_profile() {
     let dx = 0.005;
-    let (ef, eh, moved) = slump(dx);
+    let (ef, eh, moved) = slump(dx, &[]);
     assert!(moved.abs() < 0.25 * dx, "front still moving: {moved} m in the last second");
     assert!(ef.abs() <= 0.10, "run-out error {ef}");
     assert!(eh.abs() <= 0.10, "height error {eh}");
@@ -322,8 +322,41 @@ fn bingham_slump_stops_at_the_yield_profile() {
 #[test]
 #[ignore]
 fn bingham_slump_fine() {
-    let (ef, eh, _) = slump(0.0025);
+    let (ef, eh, _) = slump(0.0025, &[]);
     assert!(ef.abs() <= 0.10 && eh.abs() <= 0.10, "{ef} {eh}");
+}
+
+/// What the regularisation and the plastic viscosity do to the slump (VALIDATION.md), at
+/// dx = 0.005 m: `cargo test --release --test rheology -- --ignored --nocapture
+/// bingham_slump_variants`.
+#[test]
+#[ignore]
+fn bingham_slump_variants() {
+    let b = "fluid.rheology.BinghamPapanastasiou";
+    for set in [
+        vec![format!("{b}.m=200"), format!("{b}.mu_max=1e4")],
+        vec![format!("{b}.m=20000"), format!("{b}.mu_max=1e6")],
+        vec!["fluid.pair_mean=Arithmetic".to_string()],
+        vec![format!("{b}.mu_p=10"), "end_time=5".to_string()],
+    ] {
+        let set: Vec<&str> = set.iter().map(|s| s.as_str()).collect();
+        slump(0.005, &set);
+    }
+}
+
+/// Whether the channels are steady at t = 1.5 s: the same runs to 3 s.
+#[test]
+#[ignore]
+fn channel_steadiness() {
+    for law in [THINNING, THICKENING, BINGHAM, HB] {
+        for n in [40, 80] {
+            for end in [1.5, 3.0] {
+                let r = channel(&law, n, end, true, "");
+                eprint!("t = {end} s: ");
+                report(&law, n, &r, true);
+            }
+        }
+    }
 }
 
 /// A Newtonian fluid never evaluates a shear rate and writes no viscosity array, so its path
