@@ -121,8 +121,12 @@ fn channel(law: &Law, n: usize, end: f64, implicit: bool, extra: &str) -> Channe
 fn plug_width(pos: &[[f64; 2]], gd: &[f64], n: f64) -> f64 {
     let mut half = [0.0; 2];
     for (side, sign) in [(0usize, -1.0f64), (1, 1.0)] {
-        let pts: Vec<(f64, f64)> =
-            pos.iter().zip(gd).filter(|(p, _)| sign * (p[1] - A) > 0.0).map(|(p, &g)| ((p[1] - A).abs(), g.powf(n))).collect();
+        let pts: Vec<(f64, f64)> = pos
+            .iter()
+            .zip(gd)
+            .filter(|(p, _)| sign * (p[1] - A) > 0.0)
+            .map(|(p, &g)| ((p[1] - A).abs(), g.powf(n)))
+            .collect();
         let gmax = pts.iter().map(|p| p.1).fold(0.0, f64::max);
         let band: Vec<&(f64, f64)> = pts.iter().filter(|p| p.1 >= 0.2 * gmax && p.1 <= 0.8 * gmax).collect();
         let k = band.len() as f64;

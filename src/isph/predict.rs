@@ -1,7 +1,7 @@
 //! Prediction: the viscous (and, in the paper's scheme, gravity) update u* = uⁿ + dt·a_visc.
 
-use super::Solver;
 use super::viscous::pair_sum;
+use super::Solver;
 use crate::particles::Particles;
 use rayon::prelude::*;
 
