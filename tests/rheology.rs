@@ -398,3 +398,23 @@ fn bingham_frames_carry_viscosity() {
     let first: f64 = arr.lines().next().unwrap().trim().parse().unwrap();
     assert!(first >= lo && first <= hi, "{first}");
 }
+
+/// A bad law parameter is refused at load with the file, line and field.
+#[test]
+fn bad_rheology_parameters_are_refused() {
+    let dir = root().join("target").join("test-scenes");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (text, field) in [
+        ("Scene(\n  fluid: (\n    rheology: PowerLaw(k: 1.0, n: -0.5, mu_max: 10.0),\n  ),\n)", "fluid.rheology.n"),
+        (
+            "Scene(\n  fluid: (\n    rheology: BinghamPapanastasiou(mu_p: 1.0, tau_y: 5.0, m: 0.0, mu_max: 10.0),\n  ),\n)",
+            "fluid.rheology.m",
+        ),
+        ("Scene(\n  scheme: Paper,\n  fluid: (\n    implicit_viscosity: true,\n  ),\n)", "fluid.implicit_viscosity"),
+    ] {
+        let p = dir.join("bad_rheology.ron");
+        std::fs::write(&p, text).unwrap();
+        let e = slidewave::scene::load_scene(&p, &[], None, None).unwrap_err().to_string();
+        assert!(e.contains(field) && e.contains("bad_rheology.ron"), "{e}");
+    }
+}
