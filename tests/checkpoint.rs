@@ -107,7 +107,9 @@ fn assert_same_outputs(a: &Path, b: &Path) {
         assert!(x == y, "{} differs between {} and {}", f.display(), a.display(), b.display());
     }
     let (sa, sb) = (common::summary(a), common::summary(b));
-    for k in ["status", "steps", "simulated_time_s", "dt_min_s", "dt_max_s", "dt_limits", "final", "diagnostics", "energy"] {
+    for k in
+        ["status", "steps", "simulated_time_s", "dt_min_s", "dt_max_s", "dt_limits", "final", "diagnostics", "energy"]
+    {
         assert_eq!(sa[k], sb[k], "summary.json field {k}");
     }
     for k in ["iterations_mean", "iterations_max", "residual_max", "preconditioner_builds", "unconverged_steps"] {

@@ -18,15 +18,17 @@ mod predict;
 mod pressure;
 mod step;
 mod surface;
+mod viscous;
 
 pub use energy::{EnergyStep, EnergyTotals};
 pub use step::StepReport;
+pub use viscous::RheologyStats;
 
 use crate::kernel::Kernel;
 use crate::linsolve::{CsrMatrix, PressureSolver, SolveParams};
 use crate::neighbours::{NeighbourList, Periodic};
 use crate::particles::Particles;
-use crate::scene::{ModifiedOptions, PaperOptions, Rheology, Scheme, TimeOptions};
+use crate::scene::{ModifiedOptions, PairMean, PaperOptions, Rheology, Scheme, TimeOptions};
 use std::time::Instant;
 
 /// Fluid force on one body for one step, per unit width.
@@ -102,6 +104,8 @@ pub enum StepError {
     Pressure { t: f64, what: String },
     #[error("rigid-body step failed at t = {t:.6} s: {what}")]
     Bodies { t: f64, what: String },
+    #[error("implicit viscous solve failed at t = {t:.6} s: {what}")]
+    Viscous { t: f64, what: String },
 }
 
 impl StepError {
@@ -109,6 +113,7 @@ impl StepError {
     pub(crate) fn at(self, t: f64) -> Self {
         match self {
             StepError::Pressure { what, .. } => StepError::Pressure { t, what },
+            StepError::Viscous { what, .. } => StepError::Viscous { t, what },
             e => e,
         }
     }
@@ -124,6 +129,9 @@ pub struct SolverConfig {
     pub rho0: f64,
     pub mu: f64,
     pub rheology: Rheology,
+    /// Backward-Euler viscous step (`fluid.implicit_viscosity`).
+    pub implicit_viscosity: bool,
+    pub pair_mean: PairMean,
     pub modified: ModifiedOptions,
     pub paper: PaperOptions,
     pub time: TimeOptions,
@@ -196,9 +204,12 @@ pub(crate) struct Workspace {
     pub loads: Vec<BodyLoad>,
     /// Per body, (V, ω) before the bodies' step, for the work the fluid does on them.
     pub twist0: Vec<([f64; 2], f64)>,
+    /// uⁿ⁺¹ before the implicit viscous step, for the energy ledger.
+    pub u_corr: Vec<[f64; 2]>,
     /// Each fluid particle's shift δr of this step (m).
     pub shift: Vec<[f64; 2]>,
     pub sums: energy::Sums,
+    pub visc: viscous::ViscousWork,
 }
 
 /// The ISPH solver: configuration, neighbour list, the PPE matrix and solver, scratch.
@@ -214,6 +225,8 @@ pub struct Solver {
     pub steps: usize,
     /// The energy ledger of the last step (of the initial state before the first).
     pub energy: EnergyStep,
+    /// Shear-rate evaluations and the effective-viscosity range over the run.
+    pub rheology: RheologyStats,
     /// `SLIDEWAVE_DUMP_PPE=DIR`: write every 50th PPE (matrix, rhs, warm start) there, for
     /// tuning the linear solver on real matrices. Read once, at construction.
     dump_ppe: Option<std::path::PathBuf>,
@@ -231,6 +244,7 @@ impl Solver {
             last_acc_max: 0.0,
             steps: 0,
             energy: EnergyStep::default(),
+            rheology: RheologyStats::default(),
             dump_ppe: std::env::var_os("SLIDEWAVE_DUMP_PPE").map(std::path::PathBuf::from),
         }
     }

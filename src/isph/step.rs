@@ -3,8 +3,7 @@
 use super::{energy, timed, Coupling, Solver, StepError};
 use crate::linsolve::SolveInfo;
 use crate::particles::{Particles, SurfaceFlag};
-use crate::rheology::max_viscosity;
-use crate::scene::Scheme;
+use crate::scene::{Rheology, Scheme};
 use rayon::prelude::*;
 
 /// What one step did, for progress, `summary.json` and diagnostics.
@@ -26,13 +25,16 @@ pub struct StepReport {
 
 impl Solver {
     /// dt = min(CFL·h/V_max, f·sqrt(h/|a|_max), v·h²/ν_max, dt_max, fraction·dx/V_body)
-    /// (DESIGN.md §2.2 item 8); the paper's scheme uses 0.1·dx/V_max and 0.1·dx²/ν.
+    /// (DESIGN.md §2.2 item 8); the paper's scheme uses 0.1·dx/V_max and 0.1·dx²/ν. The
+    /// viscous limit is the Newtonian one here; a non-Newtonian fluid's is applied once its
+    /// viscosity field of the step is known (`Solver::viscous_dt`), and an implicit viscous
+    /// step has none.
     pub fn choose_dt(&self, parts: &Particles, body_speed: f64) -> (f64, &'static str) {
         let nf = parts.nf;
         let vmax = parts.vel[..nf].par_iter().map(|u| u[0] * u[0] + u[1] * u[1]).reduce(|| 0.0, f64::max).sqrt();
         let c = &self.cfg;
         let h = c.kernel.h;
-        let nu = max_viscosity(&c.rheology, c.mu) / c.rho0;
+        let nu = if c.rheology == Rheology::Newtonian && !c.implicit_viscosity { c.mu / c.rho0 } else { 0.0 };
         let mut best = (c.time.dt_max, "dt_max");
         let mut take = |dt: f64, why: &'static str| {
             if dt.is_finite() && dt > 0.0 && dt < best.0 {
@@ -60,7 +62,7 @@ impl Solver {
     /// Advances fluid and bodies from t to t + dt.
     pub fn step(&mut self, parts: &mut Particles, bodies: &mut dyn Coupling, t: f64) -> Result<StepReport, StepError> {
         self.resize(parts);
-        let (dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
+        let (mut dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
         if dt < self.cfg.time.dt_min {
             return Err(StepError::TimeStepCollapse { t, dt, limit: dt_limit });
         }
@@ -91,6 +93,17 @@ impl Solver {
             self.ws.pos0.copy_from_slice(&parts.pos[..nf]);
             self.ws.vel0.copy_from_slice(&parts.vel[..nf]);
         });
+        // μ_i from this step's velocities and neighbours, before dt is final: a non-Newtonian
+        // fluid's viscous limit uses this step's largest μ_i, not the cap.
+        timed(&mut times.predict, || self.update_viscosity(parts));
+        if let Some(dtv) = self.viscous_dt().filter(|&d| d < dt) {
+            dt = dtv;
+            (rep.dt, rep.dt_limit) = (dt, "viscous");
+            if dt < self.cfg.time.dt_min {
+                self.times = times;
+                return Err(StepError::TimeStepCollapse { t, dt, limit: "viscous" });
+            }
+        }
         let mut ledger = energy::EnergyStep::default();
         let e_start = self.ws.sums.energy(m, g, &self.ws.vel0, &self.ws.pos0);
         ledger.reproject = (e_start[0] + e_start[1]) - (e_before[0] + e_before[1]);
@@ -131,8 +144,12 @@ impl Solver {
         let (g_predict, g_correct) = if outside { ([0.0, 0.0], g) } else { (g, [0.0, 0.0]) };
         let ws = &mut self.ws;
         let [wg1, wv] = ws.sums.split_work(m, &ws.vel0, &ws.u_star, g_predict, dt);
-        let [wg2, wp] = ws.sums.split_work(m, &ws.u_star, &parts.vel[..nf], g_correct, dt);
-        e.viscous = wv;
+        let implicit = self.cfg.implicit_viscosity && self.cfg.scheme == Scheme::Modified;
+        let corrected = if implicit { &ws.u_corr[..] } else { &parts.vel[..nf] };
+        let [wg2, wp] = ws.sums.split_work(m, &ws.u_star, corrected, g_correct, dt);
+        let wv_implicit =
+            if implicit { ws.sums.split_work(m, &ws.u_corr, &parts.vel[..nf], [0.0; 2], dt)[1] } else { 0.0 };
+        e.viscous = wv + wv_implicit;
         e.pressure = wp;
         e.gravity = wg1 + wg2;
     }
@@ -197,10 +214,11 @@ impl Solver {
         times: &mut super::StageTimes,
     ) -> Result<(), StepError> {
         let g = if self.cfg.modified.gravity_outside_ppe { [0.0, 0.0] } else { self.cfg.gravity };
-        timed(&mut times.predict, || {
-            self.update_viscosity(parts);
-            self.predict(parts, dt, g);
-        });
+        if self.cfg.implicit_viscosity {
+            timed(&mut times.predict, || self.predict_inviscid(parts, dt, g));
+        } else {
+            timed(&mut times.predict, || self.predict(parts, dt, g));
+        }
         timed(&mut times.surface, || {
             self.detect_surface(parts, None);
             self.surface_pressure(parts);
@@ -212,6 +230,13 @@ impl Solver {
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
         self.last_acc_max = timed(&mut times.correct, || self.correct_modified(parts, dt));
+        if self.cfg.implicit_viscosity {
+            // The ledger books the correction up to here and the implicit viscous step apart.
+            let nf = parts.nf;
+            self.ws.u_corr.clear();
+            self.ws.u_corr.extend_from_slice(&parts.vel[..nf]);
+            self.last_acc_max = timed(&mut times.predict, || self.viscous_implicit(parts, dt))?;
+        }
         Ok(())
     }
 
@@ -226,7 +251,6 @@ impl Solver {
         // Steps 1–2: u** = uⁿ + dt (g + viscous), x** = xⁿ + dt u**.
         let g = self.cfg.gravity;
         timed(&mut times.predict, || {
-            self.update_viscosity(parts);
             self.predict(parts, dt, g);
             let (x0, us) = (&self.ws.pos0, &self.ws.u_star);
             parts.pos[..nf].par_iter_mut().enumerate().for_each(|(i, x)| {

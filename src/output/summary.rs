@@ -43,6 +43,21 @@ pub struct FinalState {
     pub escaped: usize,
 }
 
+/// The effective viscosity over the run (Pa·s): min, max and mean over fluid particles and
+/// steps. A Newtonian fluid reports its μ and no shear-rate evaluation.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ViscosityRange {
+    pub law: String,
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    pub strain_rate_evaluations: u64,
+    /// Steps solved with the implicit viscous step, and their mean CG iterations.
+    pub implicit_solves: u64,
+    pub implicit_iterations_mean: f64,
+}
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Summary {
@@ -76,6 +91,7 @@ pub struct Summary {
     pub final_state: FinalState,
     /// The energy ledger's totals over the run (`energy.csv` has it step by step).
     pub energy: EnergyTotals,
+    pub viscosity: ViscosityRange,
     pub outputs: Vec<String>,
     /// Peak resident memory of the process (MiB), where the OS reports it (Linux).
     pub peak_memory_mib: Option<f64>,
