@@ -12,6 +12,7 @@ pub struct BenchArgs {
     pub repeat: usize,
     pub out: PathBuf,
     pub end_time: Option<f64>,
+    pub max_particles: u64,
 }
 
 struct Row {
@@ -40,6 +41,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<()> {
         for _ in 0..a.repeat.max(1) {
             let mut cmd = Command::new(&exe);
             cmd.arg("run").arg(&a.scene).arg("--dx").arg(dx.to_string()).arg("--out").arg(&dir).arg("--quiet");
+            cmd.arg("--max-particles").arg(a.max_particles.to_string());
             if let Some(t) = a.end_time {
                 cmd.arg("--end-time").arg(t.to_string());
             }

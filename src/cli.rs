@@ -3,7 +3,7 @@
 use anyhow::{bail, Context};
 use clap::{Args, Parser, Subcommand};
 use slidewave::compare::{format_table, run_compare, CompareOptions, CompareRequest};
-use slidewave::scene::load_scene;
+use slidewave::scene::{load_scene_with, Limits, DEFAULT_MAX_PARTICLES};
 use slidewave::sim::{self, RunOptions};
 use std::path::PathBuf;
 
@@ -27,6 +27,17 @@ struct SceneArgs {
     /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3.
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     set: Vec<String>,
+    /// Refuse a scene whose estimated particle count (from its areas, lengths and dx, before
+    /// sampling) exceeds N.
+    #[arg(long = "max-particles", value_name = "N", default_value_t = slidewave::scene::DEFAULT_MAX_PARTICLES)]
+    max_particles: u64,
+}
+
+impl SceneArgs {
+    fn load(&self) -> Result<slidewave::scene::LoadedScene, slidewave::scene::SceneError> {
+        let limits = slidewave::scene::Limits { max_particles: self.max_particles };
+        load_scene_with(&self.scene, &self.set, self.dx, self.end_time, &limits)
+    }
 }
 
 #[derive(Subcommand)]
@@ -101,6 +112,13 @@ enum Cmd {
         /// (after rebuilding slidewave with other physics, say).
         #[arg(long)]
         fresh: bool,
+        /// Stop a case after S seconds of wall time (status `timeout`); overrides the plan's
+        /// `case_timeout`.
+        #[arg(long = "case-timeout", value_name = "S")]
+        case_timeout: Option<f64>,
+        /// Refuse a case whose estimated particle count exceeds N (status `refused`).
+        #[arg(long = "max-particles", value_name = "N", default_value_t = DEFAULT_MAX_PARTICLES)]
+        max_particles: u64,
     },
     /// Time a scene at several resolutions (each run a child process); writes bench.csv/bench.md.
     Bench {
@@ -117,6 +135,9 @@ enum Cmd {
         end_time: Option<f64>,
         #[arg(long, default_value = "runs/bench")]
         out: PathBuf,
+        /// Refuse a resolution whose estimated particle count exceeds N.
+        #[arg(long = "max-particles", value_name = "N", default_value_t = DEFAULT_MAX_PARTICLES)]
+        max_particles: u64,
     },
     /// Calibrate a plan's parameters with bounded Nelder–Mead.
     Tune {
@@ -150,7 +171,7 @@ pub fn main() -> anyhow::Result<i32> {
     };
     match cli.cmd {
         Cmd::Run { s, out, quiet } => {
-            let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
+            let loaded = s.load()?;
             let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
             let summary = sim::run(&loaded, &RunOptions::new(out_dir.clone(), quiet))?;
             if !quiet {
@@ -159,11 +180,12 @@ pub fn main() -> anyhow::Result<i32> {
             Ok(if summary.status == "ok" { 0 } else { 1 })
         }
         Cmd::Check { s } => {
-            let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
+            let loaded = s.load()?;
             let b = sim::build(&loaded).with_context(|| format!("building {}", s.scene.display()))?;
             let sc = &loaded.scene;
+            let e = &loaded.estimate;
             println!(
-                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid, {} wall, {} body particles · end time {} s",
+                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid, {} wall, {} body particles (estimated {:.0} before sampling, limit {}) · end time {} s",
                 s.scene.display(),
                 sc.scheme,
                 sc.dx,
@@ -171,6 +193,8 @@ pub fn main() -> anyhow::Result<i32> {
                 b.counts.fluid,
                 b.counts.wall,
                 b.counts.body,
+                e.total(),
+                s.max_particles,
                 sc.end_time
             );
             Ok(0)
@@ -219,16 +243,29 @@ pub fn main() -> anyhow::Result<i32> {
             println!("wrote {}", out.join("sweep.csv").display());
             Ok(0)
         }
-        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet, fresh } => {
+        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet, fresh, case_timeout, max_particles } => {
             let Some(plan) = plan else { bail!("slidewave sweep needs a PLAN file (or `sweep collect`)") };
             let Some(out) = out else { bail!("slidewave sweep needs --out DIR") };
             let shard = shard.as_deref().map(slidewave::sweep::parse_shard).transpose()?;
-            let rep = slidewave::sweep::run_sweep(&plan, &out, jobs.max(1), shard, quiet, fresh)?;
+            let opts = slidewave::sweep::SweepOptions {
+                jobs: jobs.max(1),
+                shard,
+                quiet,
+                fresh,
+                case_timeout,
+                limits: Limits { max_particles },
+            };
+            let rep = slidewave::sweep::run_sweep_with(&plan, &out, &opts)?;
             Ok(if rep.rows.iter().any(|r| r.status == "error") { 1 } else { 0 })
         }
-        Cmd::Bench { scene, dx, repeat, end_time, out } => {
-            let dx = if dx.is_empty() { vec![load_scene(&scene, &[], None, None)?.scene.dx] } else { dx };
-            crate::bench::run(&crate::bench::BenchArgs { scene, dx, repeat, out, end_time })?;
+        Cmd::Bench { scene, dx, repeat, end_time, out, max_particles } => {
+            let limits = Limits { max_particles };
+            let dx = if dx.is_empty() { vec![load_scene_with(&scene, &[], None, None, &limits)?.scene.dx] } else { dx };
+            // Every resolution is checked before the first is timed.
+            for &d in &dx {
+                load_scene_with(&scene, &[], Some(d), end_time, &limits)?;
+            }
+            crate::bench::run(&crate::bench::BenchArgs { scene, dx, repeat, out, end_time, max_particles })?;
             Ok(0)
         }
         Cmd::Tune { plan, out, quiet } => {

@@ -1,6 +1,8 @@
 //! Reading a scene file: RON parsing with the error's line, column and field path, `--set`
 //! overrides by dotted path, and the file hash recorded in `summary.json`.
 
+use super::domain::{Estimate, Limits};
+use super::validate::Issue;
 use super::Scene;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -15,8 +17,18 @@ pub enum SceneError {
     Parse { path: PathBuf, line: usize, col: usize, field: String, msg: String },
     #[error("--set {assignment}: {msg}")]
     Override { assignment: String, msg: String },
-    #[error("{path}{}: field `{field}`: {msg}", line_suffix(*.line))]
-    Invalid { path: PathBuf, line: Option<usize>, field: String, msg: String },
+    /// Every problem validation found, one per line.
+    #[error("{}", format_issues(path, issues))]
+    Invalid { path: PathBuf, issues: Vec<Issue> },
+}
+
+fn format_issues(path: &Path, issues: &[Issue]) -> String {
+    let lines: Vec<String> = issues
+        .iter()
+        .map(|i| format!("{}:{}:{}: field `{}`: {}", path.display(), i.line, i.col, i.field, i.msg))
+        .collect();
+    let n = issues.len();
+    format!("{}{}", lines.join("\n"), if n > 1 { format!("\n{n} problems in {}", path.display()) } else { String::new() })
 }
 
 fn field_suffix(f: &str) -> String {
@@ -25,10 +37,6 @@ fn field_suffix(f: &str) -> String {
     } else {
         format!(" (field `{f}`)")
     }
-}
-
-fn line_suffix(l: Option<usize>) -> String {
-    l.map(|l| format!(":{l}")).unwrap_or_default()
 }
 
 /// A parsed scene with where it came from.
@@ -40,6 +48,8 @@ pub struct LoadedScene {
     /// SHA-256 of the file text followed by the overrides, hex.
     pub hash: String,
     pub overrides: Vec<String>,
+    /// Particle counts estimated from the geometry before sampling.
+    pub estimate: Estimate,
 }
 
 impl LoadedScene {
@@ -71,7 +81,7 @@ pub fn parse_scene(text: &str, path: &Path) -> Result<Scene, SceneError> {
     Ok(scene)
 }
 
-/// Loads, overrides and validates a scene file.
+/// Loads, overrides and validates a scene file with the default [`Limits`].
 ///
 /// `overrides` are `key.path=value` strings (`--set`); `dx` and `end_time` are the `--dx` and
 /// `--end-time` flags, applied after them.
@@ -81,7 +91,32 @@ pub fn load_scene(
     dx: Option<f64>,
     end_time: Option<f64>,
 ) -> Result<LoadedScene, SceneError> {
+    load_scene_with(path, overrides, dx, end_time, &Limits::default())
+}
+
+/// [`load_scene`] with explicit limits (`--max-particles`).
+pub fn load_scene_with(
+    path: &Path,
+    overrides: &[String],
+    dx: Option<f64>,
+    end_time: Option<f64>,
+    limits: &Limits,
+) -> Result<LoadedScene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
+    load_scene_text(text, path, overrides, dx, end_time, limits)
+}
+
+/// [`load_scene_with`] on text already read; `path` names it in messages and resolves the
+/// scene's relative paths. Nothing is sampled: a scene of any size is refused in
+/// microseconds.
+pub fn load_scene_text(
+    text: String,
+    path: &Path,
+    overrides: &[String],
+    dx: Option<f64>,
+    end_time: Option<f64>,
+    limits: &Limits,
+) -> Result<LoadedScene, SceneError> {
     let mut scene = parse_scene(&text, path)?;
     let mut all = overrides.to_vec();
     if let Some(dx) = dx {
@@ -93,7 +128,7 @@ pub fn load_scene(
     if !all.is_empty() {
         scene = apply_overrides(&scene, &all)?;
     }
-    super::validate::validate(&scene, path, &text)?;
+    let estimate = super::validate::validate(&scene, path, &text, &all, limits)?;
     let mut h = Sha256::new();
     h.update(text.as_bytes());
     for o in &all {
@@ -101,7 +136,7 @@ pub fn load_scene(
         h.update(o.as_bytes());
     }
     let hash = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
-    Ok(LoadedScene { scene, path: path.to_path_buf(), text, hash, overrides: all })
+    Ok(LoadedScene { scene, path: path.to_path_buf(), text, hash, overrides: all, estimate })
 }
 
 /// Applies `key.path=value` assignments to any scalar field of the scene.

@@ -4,11 +4,14 @@
 //! Lengths in m, times in s, densities in kg/m³, dynamic viscosity in Pa·s, masses of lab
 //! blocks in kg (converted to kg per unit width with `width`).
 
+pub mod domain;
 pub mod geometry;
 pub mod load;
+pub mod locate;
 pub mod validate;
 
-pub use load::{load_scene, parse_scene, LoadedScene, SceneError};
+pub use domain::{Estimate, Limits, DEFAULT_MAX_PARTICLES};
+pub use load::{load_scene, load_scene_text, load_scene_with, parse_scene, LoadedScene, SceneError};
 
 use crate::kernel::KernelKind;
 use crate::linsolve::SolveParams;

@@ -9,7 +9,7 @@ use super::params::resolve_param;
 pub use super::params::{latin_hypercube, ParamSpec};
 use crate::compare::CompareOptions;
 use crate::scene::load::apply_overrides;
-use crate::scene::{load_scene, LoadedScene};
+use crate::scene::{load_scene_with, Limits, LoadedScene};
 use anyhow::{anyhow, bail, Context};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -56,6 +56,10 @@ pub struct Plan {
     /// `tune`: edge of the initial simplex, in scaled ([0, 1]) units.
     #[serde(default = "default_initial_step")]
     pub initial_step: f64,
+    /// Wall-clock limit of one case (s): a case still running then is stopped at the end of
+    /// its current step and recorded with status `timeout`. `--case-timeout` overrides it.
+    #[serde(default)]
+    pub case_timeout: Option<f64>,
 }
 
 impl Plan {
@@ -172,6 +176,10 @@ pub struct SweepPlan {
     pub metric: Metric,
     pub samples: Option<usize>,
     pub seed: u64,
+    /// Limits every case's scene is validated against (`--max-particles`).
+    pub limits: Limits,
+    /// Wall-clock limit of one case (s), from the plan or `--case-timeout`.
+    pub case_timeout: Option<f64>,
     pub raw: Plan,
 }
 
@@ -181,7 +189,17 @@ impl SweepPlan {
     /// and value lists, one known metric, and every measured data file read (paths relative
     /// to the plan file's directory). Nothing is run or written.
     pub fn load(plan_path: &Path) -> anyhow::Result<SweepPlan> {
+        Self::load_with_limits(plan_path, Limits::default())
+    }
+
+    /// [`SweepPlan::load`] with the limits every case is validated against.
+    pub fn load_with_limits(plan_path: &Path, limits: Limits) -> anyhow::Result<SweepPlan> {
         let raw = Plan::read(plan_path)?;
+        if let Some(t) = raw.case_timeout {
+            if !(t.is_finite() && t > 0.0) {
+                bail!("plan `case_timeout` must be a positive number of seconds (got {t})");
+            }
+        }
         let dir = plan_path.parent().unwrap_or(Path::new("."));
         let scene_path = dir.join(&raw.scene);
         let (mut overrides, mut dx, mut end_time) = (Vec::new(), None, None);
@@ -231,6 +249,8 @@ impl SweepPlan {
             metric,
             samples: raw.samples,
             seed: raw.seed,
+            limits,
+            case_timeout: raw.case_timeout,
             raw,
         };
         // The scene as the plan fixes it, then every parameter path applied to it.
@@ -266,7 +286,7 @@ impl SweepPlan {
     }
 
     fn load_with(&self, overrides: &[String]) -> anyhow::Result<LoadedScene> {
-        Ok(load_scene(&self.scene_path, overrides, self.dx, self.end_time)?)
+        Ok(load_scene_with(&self.scene_path, overrides, self.dx, self.end_time, &self.limits)?)
     }
 
     /// The full, unsharded case list: the Cartesian product of the grids (first parameter

@@ -80,24 +80,79 @@ fn summary_json(dir: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&text).ok()
 }
 
-fn read_summary(dir: &Path) -> Option<(String, f64)> {
+/// Status, wall time, simulated time reached and reason of a run folder's `summary.json`.
+fn read_summary(dir: &Path) -> Option<(String, f64, f64, String)> {
     let v = summary_json(dir)?;
     let status = v.get("status")?.as_str()?.to_string();
-    let wall = v.get("wall_time_s").and_then(|w| w.as_f64()).unwrap_or(f64::NAN);
-    Some((status, wall))
+    let num = |k: &str| v.get(k).and_then(|w| w.as_f64()).unwrap_or(f64::NAN);
+    let reason = v.get("reason").and_then(|r| r.as_str()).unwrap_or("").to_string();
+    Some((status, num("wall_time_s"), num("simulated_time_s"), reason))
 }
 
 /// Rebuilds a finished run's row from its files.
 pub fn row_from_dir(dir: &Path, case: usize, values: &[f64], objs: &[ObjectiveSpec]) -> CaseRow {
-    let (status, wall_time_s) = read_summary(dir).unwrap_or(("error".into(), f64::NAN));
+    let (status, wall_time_s, _, reason) = read_summary(dir)
+        .unwrap_or(("error".into(), f64::NAN, f64::NAN, format!("no readable {}/summary.json", dir.display())));
     let stats = evaluate_all(objs, dir).unwrap_or_else(|_| nan_stats());
-    CaseRow { case, values: values.to_vec(), status, wall_time_s, stats }
+    CaseRow { case, values: values.to_vec(), status, wall_time_s, stats, reason }
+}
+
+/// A row for a case that did not run or did not finish: NaN statistics.
+pub fn unscored_row(case: usize, values: &[f64], status: &str, reason: String) -> CaseRow {
+    CaseRow {
+        case,
+        values: values.to_vec(),
+        status: status.into(),
+        wall_time_s: f64::NAN,
+        stats: nan_stats(),
+        reason: reason.replace(['\n', '\r'], " | "),
+    }
+}
+
+/// Sets `stop` once `limit` seconds have passed, unless the returned guard is dropped first
+/// (the case ended). The run sees the flag at the end of its current step.
+struct Timer {
+    done: Option<std::sync::mpsc::Sender<()>>,
+    fired: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Timer {
+    fn start(limit: f64, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Timer {
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let fired = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let f = fired.clone();
+        let thread = std::thread::spawn(move || {
+            // A message or a hang-up (the guard dropped) means the case ended in time.
+            if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                rx.recv_timeout(std::time::Duration::from_secs_f64(limit))
+            {
+                f.store(true, Ordering::SeqCst);
+                stop.store(true, Ordering::SeqCst);
+            }
+        });
+        Timer { done: Some(tx), fired, thread: Some(thread) }
+    }
+}
+
+impl Drop for Timer {
+    fn drop(&mut self) {
+        drop(self.done.take());
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// Runs one case from scratch in `dir` (the folder is emptied first) and returns its row.
-/// A run that cannot start gets status `error` and no `summary.json`, so it is rerun later.
+/// A case whose scene fails validation is `refused` (nothing is written but `case.json`); a
+/// run still going after the plan's `case_timeout` is stopped at the end of its step and
+/// recorded as `timeout` (its `summary.json` says `interrupted`, so a restart reruns it); a
+/// run that cannot start gets `error` and no `summary.json`, so it is rerun later.
 pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> CaseRow {
-    let go = || -> anyhow::Result<()> {
+    let mut refused: Option<String> = None;
+    let mut timed_out = false;
+    let mut go = || -> anyhow::Result<()> {
         if dir.exists() {
             std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
         }
@@ -105,15 +160,47 @@ pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> Ca
         let params: BTreeMap<&str, f64> = plan.params.iter().zip(values).map(|(p, v)| (p.path.as_str(), *v)).collect();
         let info = serde_json::json!({ "case": case, "params": params, "overrides": plan.case_overrides(values) });
         std::fs::write(dir.join("case.json"), serde_json::to_string_pretty(&info)?)?;
-        let loaded = plan.load_case(values)?;
-        sim::run(&loaded, &RunOptions::new(dir.to_path_buf(), true))?;
+        let loaded = match plan.load_case(values) {
+            Ok(l) => l,
+            Err(e) => {
+                refused = Some(format!("{e:#}"));
+                return Ok(());
+            }
+        };
+        let mut opts = RunOptions::new(dir.to_path_buf(), true);
+        let timer = plan.case_timeout.map(|limit| {
+            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            opts.stop = Some(stop.clone());
+            Timer::start(limit, stop)
+        });
+        let result = sim::run(&loaded, &opts);
+        timed_out = timer.as_ref().is_some_and(|t| t.fired.load(Ordering::SeqCst));
+        drop(timer);
+        result?;
         Ok(())
     };
-    match go() {
-        Ok(()) => row_from_dir(dir, case, values, &plan.objectives),
+    let outcome = go();
+    if let Some(reason) = refused {
+        return unscored_row(case, values, "refused", reason);
+    }
+    match outcome {
+        Ok(()) => {
+            let mut row = row_from_dir(dir, case, values, &plan.objectives);
+            if timed_out && row.status == "interrupted" {
+                let t = read_summary(dir).map_or(f64::NAN, |s| s.2);
+                row.status = "timeout".into();
+                row.reason = format!(
+                    "stopped after the case time limit of {} s of wall time, at t = {t} s",
+                    plan.case_timeout.unwrap_or(f64::NAN)
+                );
+                // A partial run is not scored: its series end early.
+                row.stats = nan_stats();
+            }
+            row
+        }
         Err(e) => {
             eprintln!("{}: {e:#}", dir.display());
-            CaseRow { case, values: values.to_vec(), status: "error".into(), wall_time_s: f64::NAN, stats: nan_stats() }
+            unscored_row(case, values, "error", format!("{e:#}"))
         }
     }
 }
@@ -134,12 +221,35 @@ pub fn run_sweep(
     quiet: bool,
     fresh: bool,
 ) -> anyhow::Result<SweepReport> {
-    let plan = SweepPlan::load(plan_path)?;
-    let cases = plan.cases()?;
-    let mut hashes = Vec::with_capacity(cases.len());
-    for (i, c) in cases.iter().enumerate() {
-        hashes.push(plan.load_case(c).with_context(|| format!("case {i}"))?.hash);
+    run_sweep_with(plan_path, out, &SweepOptions { jobs, shard, quiet, fresh, ..Default::default() })
+}
+
+/// How to run a sweep (the flags of `slidewave sweep`).
+#[derive(Clone, Debug, Default)]
+pub struct SweepOptions {
+    pub jobs: usize,
+    pub shard: Option<(usize, usize)>,
+    pub quiet: bool,
+    pub fresh: bool,
+    /// Overrides the plan's `case_timeout` (s).
+    pub case_timeout: Option<f64>,
+    pub limits: crate::scene::Limits,
+}
+
+/// [`run_sweep`] with every option. A case whose scene is refused by validation is recorded
+/// as `refused` (with the validation message as its reason) and the sweep goes on.
+pub fn run_sweep_with(plan_path: &Path, out: &Path, o: &SweepOptions) -> anyhow::Result<SweepReport> {
+    let (jobs, shard, quiet, fresh) = (o.jobs.max(1), o.shard, o.quiet, o.fresh);
+    let mut plan = SweepPlan::load_with_limits(plan_path, o.limits)?;
+    if let Some(t) = o.case_timeout {
+        if !(t.is_finite() && t > 0.0) {
+            bail!("--case-timeout must be a positive number of seconds (got {t})");
+        }
+        plan.case_timeout = Some(t);
     }
+    let cases = plan.cases()?;
+    // A refused case has no hash: it is never `finished`, and costs only its validation.
+    let hashes: Vec<Option<String>> = cases.iter().map(|c| plan.load_case(c).ok().map(|l| l.hash)).collect();
     if let Some((k, n)) = shard {
         if k == 0 || k > n {
             bail!("shard {k}/{n}: need 1 ≤ K ≤ N");
@@ -167,7 +277,7 @@ pub fn run_sweep(
     let mine: Vec<usize> = (0..cases.len()).filter(|i| shard.is_none_or(|(k, n)| i % n == k - 1)).collect();
     let dir_of = |i: usize| out.join(table::case_dir_name("case", i, cases.len()));
     let (reused, todo): (Vec<usize>, Vec<usize>) =
-        mine.iter().partition(|&&i| !fresh && finished(&dir_of(i), &hashes[i]));
+        mine.iter().partition(|&&i| !fresh && hashes[i].as_ref().is_some_and(|h| finished(&dir_of(i), h)));
     let mut rows: Vec<CaseRow> =
         reused.iter().map(|&i| row_from_dir(&dir_of(i), i, &cases[i], &plan.objectives)).collect();
     if !quiet {

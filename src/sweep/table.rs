@@ -7,9 +7,14 @@ use crate::plot::{heat_map, line_plot, Line};
 use anyhow::{anyhow, bail, Context};
 use std::path::{Path, PathBuf};
 
-/// One row: case (or evaluation) index, parameter values in column order, the run's status
-/// (`ok`, `failed`, or `error` when it could not run), wall time and the objective's
-/// statistics (mean over objectives; `NaN` where it could not be scored).
+/// One row: case (or evaluation) index, parameter values in column order, the run's status,
+/// wall time, the objective's statistics (mean over objectives; `NaN` where it could not be
+/// scored) and, for any status but `ok`, the reason.
+///
+/// Statuses: `ok`; `failed` (the run stopped physically, see its `summary.json`); `timeout`
+/// (stopped at the case time limit); `refused` (the case's scene failed validation, e.g. an
+/// override out of range, and nothing ran); `error` (the run could not start or write its
+/// files). Only `ok` rows are ranked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CaseRow {
     pub case: usize,
@@ -17,6 +22,8 @@ pub struct CaseRow {
     pub status: String,
     pub wall_time_s: f64,
     pub stats: Stats,
+    /// Why a case is not `ok` (empty when it is); one line.
+    pub reason: String,
 }
 
 impl CaseRow {
@@ -45,7 +52,7 @@ pub fn case_dir_name(prefix: &str, i: usize, total: usize) -> String {
 }
 
 /// Writes the table: `case`, one column per parameter path, `status`, `wall_time_s`,
-/// `r,mae,rmse,nse,nrmse`. Numbers are written in Rust's shortest round-trip form, so a
+/// `r,mae,rmse,nse,nrmse`, `reason`. Numbers are written in Rust's shortest round-trip form, so a
 /// table read back is bit-identical. Written to a temporary file, then renamed.
 pub fn write_csv(path: &Path, paths: &[String], rows: &[CaseRow]) -> anyhow::Result<()> {
     let tmp = path.with_extension("csv.tmp");
@@ -55,6 +62,7 @@ pub fn write_csv(path: &Path, paths: &[String], rows: &[CaseRow]) -> anyhow::Res
         head.extend(paths.iter().cloned());
         head.extend(["status", "wall_time_s"].map(String::from));
         head.extend(Metric::ALL.iter().map(|m| m.name().to_string()));
+        head.push("reason".into());
         w.write_record(&head)?;
         for r in rows {
             let mut rec = vec![r.case.to_string()];
@@ -62,6 +70,7 @@ pub fn write_csv(path: &Path, paths: &[String], rows: &[CaseRow]) -> anyhow::Res
             rec.push(r.status.clone());
             rec.push(r.wall_time_s.to_string());
             rec.extend(Metric::ALL.iter().map(|m| m.value(&r.stats).to_string()));
+            rec.push(r.reason.replace(['\n', '\r'], " | "));
             w.write_record(&rec)?;
         }
         w.flush()?;
@@ -74,7 +83,10 @@ pub fn write_csv(path: &Path, paths: &[String], rows: &[CaseRow]) -> anyhow::Res
 pub fn read_csv(path: &Path) -> anyhow::Result<(Vec<String>, Vec<CaseRow>)> {
     let mut r = csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let head: Vec<String> = r.headers()?.iter().map(String::from).collect();
-    let np = head.len().checked_sub(8).filter(|_| head[0] == "case");
+    // Tables from before the `reason` column have 8 fixed columns.
+    let has_reason = head.last().is_some_and(|h| h == "reason");
+    let fixed = if has_reason { 9 } else { 8 };
+    let np = head.len().checked_sub(fixed).filter(|_| head[0] == "case");
     let np = np.ok_or_else(|| anyhow!("{}: not a sweep table (header {head:?})", path.display()))?;
     let paths = head[1..1 + np].to_vec();
     let mut rows = Vec::new();
@@ -99,6 +111,7 @@ pub fn read_csv(path: &Path) -> anyhow::Result<(Vec<String>, Vec<CaseRow>)> {
                 nse: num(b + 5)?,
                 nrmse: num(b + 6)?,
             },
+            reason: if has_reason { rec.get(b + 7).unwrap_or("").to_string() } else { String::new() },
         });
     }
     Ok((paths, rows))
