@@ -67,7 +67,40 @@ pub fn num(v: f64) -> String {
 }
 
 fn gib(bytes: f64) -> String {
-    format!("{:.2} GiB", bytes / (1u64 << 30) as f64)
+    let g = bytes / (1u64 << 30) as f64;
+    if g < 1e4 {
+        format!("{g:.2} GiB")
+    } else {
+        format!("{g:.2e} GiB")
+    }
+}
+
+/// A particle count: whole below a million, else in exponent form.
+fn count(n: f64) -> String {
+    if n < 1e6 {
+        format!("{n:.0}")
+    } else {
+        format!("{n:.3e}")
+    }
+}
+
+/// Signed distance of `q` from the line through a → b (positive on its left).
+fn side(a: P2, b: P2, q: P2) -> f64 {
+    let (ex, ey) = (b.0 - a.0, b.1 - a.1);
+    let l = ex.hypot(ey);
+    if l == 0.0 {
+        return 0.0;
+    }
+    (ex * (q.1 - a.1) - ey * (q.0 - a.0)) / l
+}
+
+/// Whether segments a–b and c–d cross each other by more than `tol` on both sides: a block
+/// edge lying along a wall (a block resting on its slope) does not count.
+fn crosses(a: P2, b: P2, c: P2, d: P2, tol: f64) -> bool {
+    let (s1, s2) = (side(a, b, c), side(a, b, d));
+    let (s3, s4) = (side(c, d, a), side(c, d, b));
+    let apart = |x: f64, y: f64| (x > tol && y < -tol) || (x < -tol && y > tol);
+    apart(s1, s2) && apart(s3, s4)
 }
 
 /// A problem: the field path and what is wrong with it.
@@ -239,6 +272,24 @@ fn containment(s: &Scene, out: &mut Vec<Problem>) {
             if g.contains(c, 0.0) {
                 out.push(("block.points".into(), format!("block `{}` lies inside solid `{}`", b.name, so.name)));
             }
+            // A block edge through a wall line: the block pierces a wall thinner than itself.
+            let bp = &b.points;
+            let sp: Vec<P2> = shape_points(&so.shape, "").into_iter().map(|(_, p)| p).collect();
+            let closed = matches!(so.shape, Shape::Polygon { .. });
+            let mut walls: Vec<(P2, P2)> = sp.windows(2).map(|w| (w[0], w[1])).collect();
+            if closed && sp.len() > 2 {
+                walls.push((sp[sp.len() - 1], sp[0]));
+            }
+            let hit = (0..bp.len()).find_map(|k| {
+                let (a, c) = (bp[k], bp[(k + 1) % bp.len()]);
+                walls.iter().find(|(p, q)| crosses(a, c, *p, *q, 0.25 * s.dx)).map(|_| a)
+            });
+            if let Some(a) = hit.filter(|_| bp.len() >= 3) {
+                out.push((
+                    "block.points".into(),
+                    format!("block `{}` overlaps solid `{}`: its edge from ({}, {}) crosses the wall", b.name, so.name, a.0, a.1),
+                ));
+            }
             // A solid's vertex strictly inside the block: the block straddles the wall.
             if poly.len() >= 3 {
                 if let Some(v) = shape_points(&so.shape, "").iter().find(|(_, v)| in_convex(&poly, [v.0, v.1], 0.25 * s.dx))
@@ -289,11 +340,12 @@ fn estimate(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Option<Estima
         out.push((
             "dx".into(),
             format!(
-                "dx = {dx} m gives an estimated {:.3e} particles ({:.3e} fluid, {:.3e} wall, {:.3e} body; about {} at {} B each), over the limit of {} (--max-particles {}, about {}): coarsen dx or raise --max-particles",
-                e.total(),
-                e.fluid,
-                e.wall,
-                e.body,
+                "dx = {} m gives an estimated {} particles ({} fluid, {} wall, {} body; about {} at {} B each), over the limit of {} (--max-particles {}, about {}): coarsen dx or raise --max-particles",
+                num(dx),
+                count(e.total()),
+                count(e.fluid),
+                count(e.wall),
+                count(e.body),
                 gib(e.bytes()),
                 BYTES_PER_PARTICLE,
                 limits.max_particles,
@@ -305,8 +357,8 @@ fn estimate(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Option<Estima
         out.push((
             "regions".into(),
             format!(
-                "the fluid regions' bounding boxes hold {:.3e} lattice points at dx = {dx} m, more than 4 × --max-particles ({}): the fill would scan them all",
-                e.lattice, limits.max_particles
+                "the fluid regions' bounding boxes hold {} lattice points at dx = {} m, more than 4 × --max-particles ({}): the fill would scan them all",
+                count(e.lattice), num(dx), limits.max_particles
             ),
         ));
     }

@@ -31,8 +31,17 @@ fn format_issues(path: &Path, issues: &[Issue]) -> String {
     format!("{}{}", lines.join("\n"), if n > 1 { format!("\n{n} problems in {}", path.display()) } else { String::new() })
 }
 
+/// serde_path_to_error's path (`regions[0].Rectangle.max`, `output.gauges[0].?`) in the
+/// dotted form `--set` and validation use (`regions.0.Rectangle.max`).
+fn dotted(f: &str) -> String {
+    let s = f.replace('[', ".").replace(']', "");
+    let parts: Vec<&str> = s.split('.').filter(|p| !p.is_empty() && *p != "?").collect();
+    parts.join(".")
+}
+
 fn field_suffix(f: &str) -> String {
-    if f.is_empty() || f == "." {
+    let f = dotted(f);
+    if f.is_empty() {
         String::new()
     } else {
         format!(" (field `{f}`)")

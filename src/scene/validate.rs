@@ -132,7 +132,10 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
         positive!("output.frames", f);
         // Each frame is a file: a typo such as 1e-6 for 1e-2 would write millions.
         if f > 0.0 && s.end_time.is_finite() && s.end_time / f > 1.0e5 {
-            bad("output.frames", format!("{f} s gives {:.3e} frames over {} s (at most 1e5)", s.end_time / f, s.end_time));
+            bad(
+                "output.frames",
+                format!("{} s gives {:.1e} frames over {} s (at most 1e5)", super::domain::num(f), s.end_time / f, s.end_time),
+            );
         }
     }
     if let Some(f) = &s.output.front {
