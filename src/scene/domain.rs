@@ -331,8 +331,9 @@ fn estimate(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Option<Estima
     if let Some(b) = &s.block {
         e.body += (length(&b.points, true) / dx + 1.0) * layers;
     }
-    if !(e.total().is_finite() && e.lattice.is_finite()) {
-        // A non-finite coordinate, reported as such already.
+    if e.total().is_nan() || e.lattice.is_nan() {
+        // A NaN coordinate, reported as such already. (An infinite estimate, from a dx
+        // near zero, is refused below like any other over the limit.)
         return None;
     }
     let max = limits.max_particles as f64;

@@ -34,8 +34,11 @@ pub fn validate(
     options(s, &mut out);
     shapes(s, &mut out);
     let estimate = check_domain(s, limits, &mut out);
-    if out.is_empty() {
-        return Ok(estimate.unwrap_or_default());
+    match estimate {
+        Some(e) if out.is_empty() => return Ok(e),
+        // Only a scene already found wrong may go without an estimate.
+        None if out.is_empty() => out.push(("dx".into(), "the particle count cannot be estimated".into())),
+        _ => {}
     }
     let locs = locate(text);
     let mut issues: Vec<Issue> = Vec::new();
