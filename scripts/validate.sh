@@ -3,7 +3,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-runs/validation}
-D=${SLIDEWAVE_DATA:-../shared/data}/dam_break
+# The measured series ship in data/; SLIDEWAVE_DATA points elsewhere.
+D=${SLIDEWAVE_DATA:-data}/dam_break
 SW=./target/release/slidewave
 cargo build --release
 mkdir -p "$OUT"

@@ -23,13 +23,13 @@ pub mod scene;
 pub mod sim;
 pub mod sweep;
 
-/// Directory of the external reference data: `SLIDEWAVE_DATA`, else `../shared/data`
-/// relative to the crate (the team's layout). `None` when neither exists.
+/// Directory of the measured reference data (`dam_break/…`): `SLIDEWAVE_DATA` when set (an
+/// explicit override, which must exist), else the repository's own `data/`, which ships the
+/// measured series. `None` when the chosen directory lacks `dam_break/`.
 pub fn data_dir() -> Option<std::path::PathBuf> {
-    if let Ok(d) = std::env::var("SLIDEWAVE_DATA") {
-        let p = std::path::PathBuf::from(d);
-        return p.is_dir().then_some(p);
-    }
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    p.is_dir().then_some(p)
+    let p = match std::env::var_os("SLIDEWAVE_DATA") {
+        Some(d) => std::path::PathBuf::from(d),
+        None => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
+    };
+    p.join("dam_break").is_dir().then_some(p)
 }

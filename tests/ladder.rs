@@ -168,7 +168,7 @@ fn taylor_green_within_5_percent() {
 /// lag in T = 0.1–0.35; the raw NSE is reported.
 #[test]
 fn dam_break_martin_moyce_front() {
-    let Some(data) = data_dir() else { return };
+    let data = data_dir();
     let loaded = scene("dam_break_martin_moyce.ron", &[], Some(0.04), Some(0.8));
     let out = run(&loaded, "mm_coarse");
     let obs = read_series(&data.join("dam_break/martin_moyce_1952_n2-2_front.csv"), Some("T"), "Z").unwrap();

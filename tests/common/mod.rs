@@ -32,19 +32,15 @@ pub fn scene_text(name: &str, text: &str) -> LoadedScene {
     load_scene(&p, &[], None, None).unwrap()
 }
 
-/// The external data directory, or None (test skips) — except under CI=true, where missing
-/// data is a failure.
-pub fn data_dir() -> Option<PathBuf> {
-    match slidewave::data_dir() {
-        Some(d) => Some(d),
-        None => {
-            if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("reference data not found: set SLIDEWAVE_DATA or provide ../shared/data (CI=true)");
-            }
-            eprintln!("SKIP: reference data not found (set SLIDEWAVE_DATA or provide ../shared/data)");
-            None
-        }
-    }
+/// The measured reference data (the repository's `data/`, or `SLIDEWAVE_DATA`). A test that
+/// needs it fails when it is absent: it never skips.
+pub fn data_dir() -> PathBuf {
+    slidewave::data_dir().unwrap_or_else(|| {
+        panic!(
+            "reference data not found: {} has no dam_break/ (the repository ships it in data/; SLIDEWAVE_DATA overrides)",
+            std::env::var("SLIDEWAVE_DATA").unwrap_or_else(|_| root().join("data").display().to_string())
+        )
+    })
 }
 
 /// Reads one numeric column of a CSV with a header (comment lines `#` skipped).
