@@ -41,7 +41,11 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
                 s -= 1;
             }
             let mut j = i;
-            while j < b.len() && (b[j].is_ascii_digit() || b"._eE".contains(&b[j]) || (b"+-".contains(&b[j]) && b"eE".contains(&b[j - 1]))) {
+            while j < b.len()
+                && (b[j].is_ascii_digit()
+                    || b"._eE".contains(&b[j])
+                    || (b"+-".contains(&b[j]) && b"eE".contains(&b[j - 1])))
+            {
                 j += 1;
             }
             out.push((s, j));
@@ -87,8 +91,29 @@ fn tokens(text: &str) -> Vec<(usize, usize)> {
 }
 
 const VALUES: &[&str] = &[
-    "1e308", "-1e308", "1e400", "-1e400", "1e9", "-1e9", "1e12", "NaN", "inf", "-inf", "0", "0.0", "-0.0", "-1", "-1.0",
-    "1e-300", "1e-9", "5e-324", "18446744073709551616", "-9223372036854775809", "2.5", "1e5", "3",
+    "1e308",
+    "-1e308",
+    "1e400",
+    "-1e400",
+    "1e9",
+    "-1e9",
+    "1e12",
+    "NaN",
+    "inf",
+    "-inf",
+    "0",
+    "0.0",
+    "-0.0",
+    "-1",
+    "-1.0",
+    "1e-300",
+    "1e-9",
+    "5e-324",
+    "18446744073709551616",
+    "-9223372036854775809",
+    "2.5",
+    "1e5",
+    "3",
 ];
 
 /// One mutation of `text`, and what it was.

@@ -222,8 +222,7 @@ pub fn check_domain(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Optio
 /// Fluid, block, gauges and probes inside the tank: the bounding box of the solids, in the
 /// directions that are not periodic.
 fn containment(s: &Scene, out: &mut Vec<Problem>) {
-    let solid_pts: Vec<P2> =
-        s.solids.iter().flat_map(|so| shape_points(&so.shape, "")).map(|(_, p)| p).collect();
+    let solid_pts: Vec<P2> = s.solids.iter().flat_map(|so| shape_points(&so.shape, "")).map(|(_, p)| p).collect();
     let Some((lo, hi)) = bbox(solid_pts.into_iter()) else { return };
     let (mut lo, mut hi) = (lo, hi);
     let periodic = [s.periodic_x, s.periodic_y];
@@ -250,7 +249,10 @@ fn containment(s: &Scene, out: &mut Vec<Problem>) {
         if !inside((x, lo[1]), 0) {
             out.push((
                 format!("output.gauges.{i}.x"),
-                format!("gauge `{}` at x = {x} m (x_origin + x) lies outside the tank, x in [{}, {}]", g.name, lo[0], hi[0]),
+                format!(
+                    "gauge `{}` at x = {x} m (x_origin + x) lies outside the tank, x in [{}, {}]",
+                    g.name, lo[0], hi[0]
+                ),
             ));
         }
     }
@@ -287,16 +289,23 @@ fn containment(s: &Scene, out: &mut Vec<Problem>) {
             if let Some(a) = hit.filter(|_| bp.len() >= 3) {
                 out.push((
                     "block.points".into(),
-                    format!("block `{}` overlaps solid `{}`: its edge from ({}, {}) crosses the wall", b.name, so.name, a.0, a.1),
+                    format!(
+                        "block `{}` overlaps solid `{}`: its edge from ({}, {}) crosses the wall",
+                        b.name, so.name, a.0, a.1
+                    ),
                 ));
             }
             // A solid's vertex strictly inside the block: the block straddles the wall.
             if poly.len() >= 3 {
-                if let Some(v) = shape_points(&so.shape, "").iter().find(|(_, v)| in_convex(&poly, [v.0, v.1], 0.25 * s.dx))
+                if let Some(v) =
+                    shape_points(&so.shape, "").iter().find(|(_, v)| in_convex(&poly, [v.0, v.1], 0.25 * s.dx))
                 {
                     out.push((
                         "block.points".into(),
-                        format!("block `{}` overlaps solid `{}`, whose vertex ({}, {}) lies inside it", b.name, so.name, v.1 .0, v.1 .1),
+                        format!(
+                            "block `{}` overlaps solid `{}`, whose vertex ({}, {}) lies inside it",
+                            b.name, so.name, v.1 .0, v.1 .1
+                        ),
                     ));
                 }
             }
@@ -337,7 +346,7 @@ fn estimate(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Option<Estima
         return None;
     }
     let max = limits.max_particles as f64;
-    if !(e.total() <= max) {
+    if e.total() > max {
         out.push((
             "dx".into(),
             format!(
@@ -354,7 +363,7 @@ fn estimate(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Option<Estima
                 gib(max * BYTES_PER_PARTICLE as f64)
             ),
         ));
-    } else if !(e.lattice <= 4.0 * max) {
+    } else if e.lattice > 4.0 * max {
         out.push((
             "regions".into(),
             format!(

@@ -28,7 +28,11 @@ fn format_issues(path: &Path, issues: &[Issue]) -> String {
         .map(|i| format!("{}:{}:{}: field `{}`: {}", path.display(), i.line, i.col, i.field, i.msg))
         .collect();
     let n = issues.len();
-    format!("{}{}", lines.join("\n"), if n > 1 { format!("\n{n} problems in {}", path.display()) } else { String::new() })
+    format!(
+        "{}{}",
+        lines.join("\n"),
+        if n > 1 { format!("\n{n} problems in {}", path.display()) } else { String::new() }
+    )
 }
 
 /// serde_path_to_error's path (`regions[0].Rectangle.max`, `output.gauges[0].?`) in the

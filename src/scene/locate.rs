@@ -149,7 +149,8 @@ fn tokens(text: &str) -> Vec<(Tok, Pos)> {
                 bump!();
             }
             let word: String = cs[start..i].iter().collect();
-            let is_ident = (c.is_alphabetic() || c == '_') && !matches!(word.as_str(), "inf" | "NaN" | "true" | "false");
+            let is_ident =
+                (c.is_alphabetic() || c == '_') && !matches!(word.as_str(), "inf" | "NaN" | "true" | "false");
             out.push((if is_ident { Tok::Ident(word) } else { Tok::Atom(word) }, pos));
         } else {
             // Anything else is not RON; keep it as an atom so the walk stays aligned.

@@ -78,7 +78,7 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
         ($f:expr, $v:expr) => {
             let v: f64 = $v;
             // NaN and ±inf are reported by `non_finite`.
-            if v.is_finite() && !(v > 0.0) {
+            if v.is_finite() && v <= 0.0 {
                 bad($f, format!("must be positive (got {v})"));
             }
         };
@@ -86,7 +86,7 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     macro_rules! non_negative {
         ($f:expr, $v:expr) => {
             let v: f64 = $v;
-            if v.is_finite() && !(v >= 0.0) {
+            if v.is_finite() && v < 0.0 {
                 bad($f, format!("must be zero or positive (got {v})"));
             }
         };
@@ -122,7 +122,7 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     if s.solver.amg.reuse_steps == 0 {
         bad("solver.amg.reuse_steps", "must be at least 1".into());
     }
-    if s.solver.amg.reuse_growth.is_finite() && !(s.solver.amg.reuse_growth >= 1.0) {
+    if s.solver.amg.reuse_growth.is_finite() && s.solver.amg.reuse_growth < 1.0 {
         bad("solver.amg.reuse_growth", format!("must be a factor ≥ 1 (got {})", s.solver.amg.reuse_growth));
     }
     if s.time.body_substeps == 0 {
@@ -137,7 +137,12 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
         if f > 0.0 && s.end_time.is_finite() && s.end_time / f > 1.0e5 {
             bad(
                 "output.frames",
-                format!("{} s gives {:.1e} frames over {} s (at most 1e5)", super::domain::num(f), s.end_time / f, s.end_time),
+                format!(
+                    "{} s gives {:.1e} frames over {} s (at most 1e5)",
+                    super::domain::num(f),
+                    s.end_time / f,
+                    s.end_time
+                ),
             );
         }
     }

@@ -91,8 +91,12 @@ fn read_summary(dir: &Path) -> Option<(String, f64, f64, String)> {
 
 /// Rebuilds a finished run's row from its files.
 pub fn row_from_dir(dir: &Path, case: usize, values: &[f64], objs: &[ObjectiveSpec]) -> CaseRow {
-    let (status, wall_time_s, _, reason) = read_summary(dir)
-        .unwrap_or(("error".into(), f64::NAN, f64::NAN, format!("no readable {}/summary.json", dir.display())));
+    let (status, wall_time_s, _, reason) = read_summary(dir).unwrap_or((
+        "error".into(),
+        f64::NAN,
+        f64::NAN,
+        format!("no readable {}/summary.json", dir.display()),
+    ));
     let stats = evaluate_all(objs, dir).unwrap_or_else(|_| nan_stats());
     CaseRow { case, values: values.to_vec(), status, wall_time_s, stats, reason }
 }
