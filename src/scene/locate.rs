@@ -221,6 +221,10 @@ impl Walker<'_> {
 
     fn value(&mut self, path: &str, depth: usize) {
         let Some((tok, pos)) = self.toks.get(self.i).cloned() else { return };
+        if depth > 64 {
+            self.i += 1;
+            return;
+        }
         self.locs.at.entry(path.to_string()).or_insert(pos);
         match tok {
             Tok::Ident(name) => {
@@ -295,5 +299,35 @@ impl Walker<'_> {
                 self.i += 1;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_and_positions() {
+        let text = "// a comment with (brackets [\n\
+Scene(\n  name: \"x (y) [z]\", /* a (block) */ dx: 0.01,\n  block: Some((points: [(0.0, 1.0), (NaN, -inf)], mass: Some(2.0))),\n  regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1e308))],\n)";
+        let l = locate(text);
+        assert_eq!(l.find("dx"), Some(Pos { line: 2, col: 47 }));
+        assert_eq!(l.find("block.points.1.0"), Some(Pos { line: 3, col: 35 }));
+        assert_eq!(l.find("block.mass"), Some(Pos { line: 3, col: 59 }));
+        assert_eq!(l.find("regions.0.max.1"), Some(Pos { line: 4, col: 52 }));
+        // A field left at its default points at the struct that would hold it.
+        assert_eq!(l.find("block.friction"), l.find("block"));
+        let leaves: Vec<&str> =
+            l.leaves.iter().filter(|(p, _)| p.starts_with("block.points.1")).map(|(_, t)| t.as_str()).collect();
+        assert_eq!(leaves, ["NaN", "-inf"]);
+    }
+
+    #[test]
+    fn garbage_does_not_panic() {
+        for t in ["", ")", "((((", "[:,:]", "Some(", "\"", "r#\"", "/* /*", "#![", "a: b: c"] {
+            let _ = locate(t);
+        }
+        let deep = "(".repeat(100_000);
+        let _ = locate(&deep);
     }
 }
