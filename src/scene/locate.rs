@@ -311,10 +311,10 @@ mod tests {
         let text = "// a comment with (brackets [\n\
 Scene(\n  name: \"x (y) [z]\", /* a (block) */ dx: 0.01,\n  block: Some((points: [(0.0, 1.0), (NaN, -inf)], mass: Some(2.0))),\n  regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1e308))],\n)";
         let l = locate(text);
-        assert_eq!(l.find("dx"), Some(Pos { line: 2, col: 47 }));
-        assert_eq!(l.find("block.points.1.0"), Some(Pos { line: 3, col: 35 }));
-        assert_eq!(l.find("block.mass"), Some(Pos { line: 3, col: 59 }));
-        assert_eq!(l.find("regions.0.max.1"), Some(Pos { line: 4, col: 52 }));
+        assert_eq!(l.find("dx"), Some(Pos { line: 3, col: 42 }));
+        assert_eq!(l.find("block.points.1.0"), Some(Pos { line: 4, col: 38 }));
+        assert_eq!(l.find("block.mass"), Some(Pos { line: 4, col: 57 }));
+        assert_eq!(l.find("regions.0.max.1"), Some(Pos { line: 5, col: 51 }));
         // A field left at its default points at the struct that would hold it.
         assert_eq!(l.find("block.friction"), l.find("block"));
         let leaves: Vec<&str> =
