@@ -48,7 +48,7 @@ pub fn validate(
             field == key || field.starts_with(&format!("{key}.")) || key.starts_with(&format!("{field}."))
         });
         if let Some(o) = set {
-            msg.push_str(&format!(" (set by --set {o})"));
+            msg.push_str(&format!(" (set by the override `{o}`)"));
         }
         let pos = locs.find(&field).unwrap_or(super::locate::Pos { line: 1, col: 1 });
         let issue = Issue { line: pos.line, col: pos.col, field, msg };
