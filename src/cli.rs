@@ -3,7 +3,7 @@
 use anyhow::{bail, Context};
 use clap::{Args, Parser, Subcommand};
 use slidewave::compare::{format_table, run_compare, CompareOptions, CompareRequest};
-use slidewave::scene::load_scene;
+use slidewave::scene::{load_scene_with, Limits, DEFAULT_MAX_PARTICLES};
 use slidewave::sim::{self, RunOptions};
 use std::path::PathBuf;
 
@@ -27,6 +27,17 @@ struct SceneArgs {
     /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3.
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     set: Vec<String>,
+    /// Refuse a scene whose estimated particle count (from its areas, lengths and dx, before
+    /// sampling) exceeds N.
+    #[arg(long = "max-particles", value_name = "N", default_value_t = slidewave::scene::DEFAULT_MAX_PARTICLES)]
+    max_particles: u64,
+}
+
+impl SceneArgs {
+    fn load(&self) -> Result<slidewave::scene::LoadedScene, slidewave::scene::SceneError> {
+        let limits = slidewave::scene::Limits { max_particles: self.max_particles };
+        load_scene_with(&self.scene, &self.set, self.dx, self.end_time, &limits)
+    }
 }
 
 #[derive(Subcommand)]
@@ -54,6 +65,10 @@ enum Cmd {
         /// Write a checkpoint into OUT/checkpoint/ every S simulated seconds.
         #[arg(long = "checkpoint-every", value_name = "S")]
         checkpoint_every: Option<f64>,
+        /// Refuse a scene whose estimated particle count (from its areas, lengths and dx, before
+        /// sampling) exceeds N.
+        #[arg(long = "max-particles", value_name = "N", default_value_t = slidewave::scene::DEFAULT_MAX_PARTICLES)]
+        max_particles: u64,
         /// Continue the run in RUN_DIR from its latest checkpoint (same scene, overrides and
         /// checkpoint interval as the run that wrote it).
         #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scene", "dx", "end_time", "set", "out", "checkpoint_every"])]
@@ -118,6 +133,13 @@ enum Cmd {
         /// (after rebuilding slidewave with other physics, say).
         #[arg(long)]
         fresh: bool,
+        /// Stop a case after S seconds of wall time (status `timeout`); overrides the plan's
+        /// `case_timeout`.
+        #[arg(long = "case-timeout", value_name = "S")]
+        case_timeout: Option<f64>,
+        /// Refuse a case whose estimated particle count exceeds N (status `refused`).
+        #[arg(long = "max-particles", value_name = "N", default_value_t = DEFAULT_MAX_PARTICLES)]
+        max_particles: u64,
     },
     /// Time a scene at several resolutions (each run a child process); writes bench.csv/bench.md.
     Bench {
@@ -134,6 +156,9 @@ enum Cmd {
         end_time: Option<f64>,
         #[arg(long, default_value = "runs/bench")]
         out: PathBuf,
+        /// Refuse a resolution whose estimated particle count exceeds N.
+        #[arg(long = "max-particles", value_name = "N", default_value_t = DEFAULT_MAX_PARTICLES)]
+        max_particles: u64,
     },
     /// Calibrate a plan's parameters with bounded Nelder–Mead.
     Tune {
@@ -186,14 +211,15 @@ pub fn main() -> anyhow::Result<i32> {
         }
     };
     match cli.cmd {
-        Cmd::Run { scene, dx, end_time, set, out, quiet, checkpoint_every, resume } => {
+        Cmd::Run { scene, dx, end_time, set, out, quiet, checkpoint_every, resume, max_particles } => {
             let (loaded, out_dir) = match (&resume, &scene) {
                 (Some(dir), _) => {
                     let ck = sim::checkpoint::read(dir)?;
                     (sim::checkpoint::scene_of(&ck)?, dir.clone())
                 }
                 (None, Some(scene)) => {
-                    let loaded = load_scene(scene, &set, dx, end_time)?;
+                    let limits = slidewave::scene::Limits { max_particles };
+                    let loaded = load_scene_with(scene, &set, dx, end_time, &limits)?;
                     let out_dir = out.unwrap_or_else(|| sim::default_out_dir(&loaded));
                     (loaded, out_dir)
                 }
@@ -219,11 +245,12 @@ pub fn main() -> anyhow::Result<i32> {
             })
         }
         Cmd::Check { s } => {
-            let loaded = load_scene(&s.scene, &s.set, s.dx, s.end_time)?;
+            let loaded = s.load()?;
             let b = sim::build(&loaded).with_context(|| format!("building {}", s.scene.display()))?;
             let sc = &loaded.scene;
+            let e = &loaded.estimate;
             println!(
-                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid, {} wall, {} body particles · end time {} s",
+                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid, {} wall, {} body particles (estimated {:.0} before sampling, limit {}) · end time {} s",
                 s.scene.display(),
                 sc.scheme,
                 sc.dx,
@@ -231,6 +258,8 @@ pub fn main() -> anyhow::Result<i32> {
                 b.counts.fluid,
                 b.counts.wall,
                 b.counts.body,
+                e.total(),
+                s.max_particles,
                 sc.end_time
             );
             Ok(0)
@@ -279,16 +308,29 @@ pub fn main() -> anyhow::Result<i32> {
             println!("wrote {}", out.join("sweep.csv").display());
             Ok(0)
         }
-        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet, fresh } => {
+        Cmd::Sweep { collect: None, plan, out, jobs, shard, quiet, fresh, case_timeout, max_particles } => {
             let Some(plan) = plan else { bail!("slidewave sweep needs a PLAN file (or `sweep collect`)") };
             let Some(out) = out else { bail!("slidewave sweep needs --out DIR") };
             let shard = shard.as_deref().map(slidewave::sweep::parse_shard).transpose()?;
-            let rep = slidewave::sweep::run_sweep(&plan, &out, jobs.max(1), shard, quiet, fresh)?;
+            let opts = slidewave::sweep::SweepOptions {
+                jobs: jobs.max(1),
+                shard,
+                quiet,
+                fresh,
+                case_timeout,
+                limits: Limits { max_particles },
+            };
+            let rep = slidewave::sweep::run_sweep_with(&plan, &out, &opts)?;
             Ok(if rep.rows.iter().any(|r| r.status == "error") { 1 } else { 0 })
         }
-        Cmd::Bench { scene, dx, repeat, end_time, out } => {
-            let dx = if dx.is_empty() { vec![load_scene(&scene, &[], None, None)?.scene.dx] } else { dx };
-            crate::bench::run(&crate::bench::BenchArgs { scene, dx, repeat, out, end_time })?;
+        Cmd::Bench { scene, dx, repeat, end_time, out, max_particles } => {
+            let limits = Limits { max_particles };
+            let dx = if dx.is_empty() { vec![load_scene_with(&scene, &[], None, None, &limits)?.scene.dx] } else { dx };
+            // Every resolution is checked before the first is timed.
+            for &d in &dx {
+                load_scene_with(&scene, &[], Some(d), end_time, &limits)?;
+            }
+            crate::bench::run(&crate::bench::BenchArgs { scene, dx, repeat, out, end_time, max_particles })?;
             Ok(0)
         }
         Cmd::Tune { plan, out, quiet } => {
