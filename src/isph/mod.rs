@@ -16,11 +16,13 @@ pub mod energy;
 mod paper;
 mod predict;
 mod pressure;
+mod sensor;
 mod step;
 mod surface;
 mod viscous;
 
 pub use energy::{EnergyStep, EnergyTotals};
+pub use sensor::SensorPatch;
 pub use step::StepReport;
 pub use viscous::RheologyStats;
 
@@ -259,6 +261,8 @@ impl Solver {
         self.cfg.scheme == Scheme::Paper
             || self.cfg.solve.preconditioner == Preconditioner::Jacobi
             || !pressure::keeps_hierarchy(&self.cfg.solve.amg, &self.ws, &self.psolver)
+            // No hierarchy was ever built (no fluid, or no unknowns yet): nothing to lose.
+            || self.ws.amg_base_iterations == 0
     }
 
     pub(crate) fn resize(&mut self, parts: &Particles) {

@@ -192,6 +192,9 @@ pub fn check_domain(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Optio
     for (i, p) in s.output.pressure_probes.iter().enumerate() {
         point(&mut coord, format!("output.pressure_probes.{i}.at"), p.at);
     }
+    for (i, p) in s.output.wall_sensors.iter().enumerate() {
+        point(&mut coord, format!("output.wall_sensors.{i}.at"), p.at);
+    }
     coord("x_origin".into(), s.x_origin);
     if let Some(w) = s.still_water_level {
         coord("still_water_level".into(), w);

@@ -475,6 +475,9 @@ pub struct OutputOptions {
     /// Sampling interval of gauges, pressure probes, run-up and bodies (s).
     pub probe_interval: f64,
     pub pressure_probes: Vec<PressureProbe>,
+    /// Wall pressure sensors: the fluid's normal load on a patch of a fixed wall, per unit
+    /// area (wall_pressure.csv).
+    pub wall_sensors: Vec<WallSensor>,
     /// Times (s) at which free-surface profiles y(x) are written.
     pub profiles: Vec<f64>,
     /// Names of solids whose run-up is recorded.
@@ -490,6 +493,7 @@ impl Default for OutputOptions {
             gauges: vec![],
             probe_interval: 0.01,
             pressure_probes: vec![],
+            wall_sensors: vec![],
             profiles: vec![],
             runup: vec![],
         }
@@ -534,4 +538,16 @@ pub struct Gauge {
 pub struct PressureProbe {
     pub name: String,
     pub at: P2,
+}
+
+/// A pressure sensor flush with a fixed wall, as in impact experiments: it reads the mean
+/// pressure the fluid exerts on the wall over a patch `diameter` long centred at `at` (a
+/// point on the wall surface).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSensor {
+    pub name: String,
+    pub at: P2,
+    /// Sensor diameter (m); in 2D the length of the wall patch it averages over.
+    pub diameter: f64,
 }

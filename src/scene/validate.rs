@@ -93,6 +93,9 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
         };
     }
     positive!("dx", s.dx);
+    for (i, w) in s.output.wall_sensors.iter().enumerate() {
+        positive!(&format!("output.wall_sensors.{i}.diameter"), w.diameter);
+    }
     positive!("end_time", s.end_time);
     positive!("width", s.width);
     positive!("fluid.density", s.fluid.density);

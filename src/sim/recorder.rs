@@ -1,7 +1,7 @@
 //! Samples the probes at their own intervals and writes them, plus frames and profiles.
 
 use super::Built;
-use crate::isph::{EnergyStep, StepReport};
+use crate::isph::{EnergyStep, SensorPatch, StepReport};
 use crate::output::{summary::FinalState, vtu, write_profile, Series, Summary};
 use crate::particles::SurfaceFlag;
 use crate::probes;
@@ -16,6 +16,8 @@ pub struct Recorder {
     pressure: Option<Series>,
     runup: Option<(Series, Vec<usize>)>,
     bodies: Option<Series>,
+    /// Wall pressure sensors: their patches, scratch and the series.
+    wall: Option<(Series, Vec<SensorPatch>, Vec<u16>, Vec<f64>)>,
     /// The energy ledger, a row per step (`isph::energy`).
     energy: Series,
     next_probe: f64,
@@ -130,6 +132,26 @@ impl Recorder {
                 std::iter::once("t".into()).chain(o.pressure_probes.iter().map(|g| g.name.clone())).collect(),
             )?)
         };
+        let wall = if o.wall_sensors.is_empty() {
+            None
+        } else {
+            let mut patches = vec![];
+            for (k, ws) in o.wall_sensors.iter().enumerate() {
+                let p = SensorPatch::new(&b.parts, [ws.at.0, ws.at.1], ws.diameter, s.dx, &b.solver.cfg.kernel).ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "output.wall_sensors.{k} (`{}`): no fixed wall within its diameter of ({}, {})",
+                        ws.name,
+                        ws.at.0,
+                        ws.at.1
+                    )
+                })?;
+                patches.push(p);
+            }
+            written.push("wall_pressure.csv".into());
+            let n = patches.len();
+            let header = std::iter::once("t".into()).chain(o.wall_sensors.iter().map(|g| g.name.clone())).collect();
+            Some((open("wall_pressure.csv", header)?, patches, vec![], vec![0.0; n]))
+        };
         let runup = if o.runup.is_empty() {
             None
         } else {
@@ -175,6 +197,7 @@ impl Recorder {
             front,
             pressure,
             runup,
+            wall,
             bodies,
             energy,
             next_probe: 0.0,
@@ -215,6 +238,17 @@ impl Recorder {
                     })
                     .collect();
                 g.row(t, &vals).map_err(io(&g.path.clone()))?;
+            }
+            if let Some((series, patches, member, vals)) = &mut self.wall {
+                // Before the first step there is no neighbour list: the sensors read nothing yet.
+                if b.solver.nl.queries() == b.parts.nf {
+                    b.solver.sensor_pressures(&b.parts, patches, member, vals);
+                    let row: Vec<Option<f64>> = vals.iter().map(|&v| Some(v)).collect();
+                    series.row(t, &row).map_err(io(&series.path.clone()))?;
+                } else {
+                    let row = vec![None; vals.len()];
+                    series.row(t, &row).map_err(io(&series.path.clone()))?;
+                }
             }
             if let Some(p) = &mut self.pressure {
                 let vals: Vec<Option<f64>> = s
