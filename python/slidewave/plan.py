@@ -85,7 +85,8 @@ class Plan:
 
     @property
     def cases(self) -> list[dict[str, float]]:
-        """Every case of the plan (grid, or Latin hypercube), as parameter values by path."""
+        """Every case of the plan (grid, or Latin hypercube), as parameter values by path.
+        Raises SlidewaveError for a plan with no case list (a tune plan of ranges only)."""
         return [dict(zip(self.params, c)) for c in self._native.cases]
 
     def scene(self, case: int) -> Scene:
@@ -147,4 +148,4 @@ class Plan:
         )
 
     def __repr__(self) -> str:
-        return f"<Plan {self.path}: {len(self._native.cases)} cases over {', '.join(self.params)} ({self.metric})>"
+        return f"<Plan {self.path}: {', '.join(self.params)} ({self.metric})>"

@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 #[pyclass(module = "slidewave._native", frozen)]
 pub struct Plan {
     plan: SweepPlan,
-    cases: Vec<Vec<f64>>,
+    /// The case list, or why there is none (a tune plan with ranges but no steps).
+    cases: Result<Vec<Vec<f64>>, String>,
 }
 
 fn row_dict<'py>(py: Python<'py>, plan: &SweepPlan, r: &CaseRow) -> PyResult<Bound<'py, PyDict>> {
@@ -41,13 +42,19 @@ fn paths(v: &[PathBuf]) -> Vec<String> {
     v.iter().map(|p| p.display().to_string()).collect()
 }
 
+impl Plan {
+    fn case_list(&self, py: Python<'_>) -> PyResult<&Vec<Vec<f64>>> {
+        self.cases.as_ref().map_err(|e| error(py, anyhow::anyhow!("{e}")))
+    }
+}
+
 #[pymethods]
 impl Plan {
     /// Reads and validates a plan (`SweepPlan::load`): nothing is run or written.
     #[new]
     fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         let plan = SweepPlan::load(&path).map_err(|e| error(py, e))?;
-        let cases = plan.cases().map_err(|e| error(py, e))?;
+        let cases = plan.cases().map_err(|e| format!("{e:#}"));
         Ok(Plan { plan, cases })
     }
 
@@ -70,8 +77,8 @@ impl Plan {
     }
     /// The full case list (grid or Latin hypercube), one list of values per case.
     #[getter]
-    fn cases(&self) -> Vec<Vec<f64>> {
-        self.cases.clone()
+    fn cases(&self, py: Python<'_>) -> PyResult<Vec<Vec<f64>>> {
+        self.case_list(py).cloned()
     }
 
     /// The `--set` strings of a case with these parameter values.
@@ -85,8 +92,9 @@ impl Plan {
     }
 
     /// The folder `slidewave sweep --out OUT` runs case `case` in (`OUT/case_0003`).
-    fn case_dir(&self, out: PathBuf, case: usize) -> String {
-        out.join(table::case_dir_name("case", case, self.cases.len())).display().to_string()
+    fn case_dir(&self, py: Python<'_>, out: PathBuf, case: usize) -> PyResult<String> {
+        let n = self.case_list(py)?.len();
+        Ok(out.join(table::case_dir_name("case", case, n)).display().to_string())
     }
 
     /// Runs case `case` of the plan from scratch in `dir` (emptied first), as one case of
@@ -100,8 +108,9 @@ impl Plan {
         dir: PathBuf,
         threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let values = self.cases.get(case).ok_or_else(|| {
-            pyo3::exceptions::PyIndexError::new_err(format!("case {case}: the plan has {} cases", self.cases.len()))
+        let cases = self.case_list(py)?;
+        let values = cases.get(case).ok_or_else(|| {
+            pyo3::exceptions::PyIndexError::new_err(format!("case {case}: the plan has {} cases", cases.len()))
         })?;
         let pool = pool(threads)?;
         let row = supervise(py, Some(&pool), None, |_| run::run_case(&self.plan, &dir, case, values))?;
