@@ -128,11 +128,15 @@ def _progress_callback(
     except ImportError:
         tqdm = None
     if tqdm is not None:
-        bar = tqdm(total=end_time, desc=name, unit="s", bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+        bar = tqdm(
+            total=end_time,
+            desc=name,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.3f}/{total} s [{elapsed}<{remaining}{postfix}]",
+        )
 
         def update(p: dict[str, Any]) -> None:
             bar.n = min(p["t"], end_time)
-            bar.set_postfix_str(f"t = {p['t']:.3f} s, {p['steps']} steps, {p['wall_s']:.0f} s", refresh=True)
+            bar.set_postfix_str(f"{p['steps']} steps", refresh=True)
 
         return update, bar.close
 
