@@ -32,6 +32,11 @@ pub struct Seam {
 }
 
 impl Seam {
+    /// The stop flag, as the sweep functions take it.
+    pub fn stop(&self) -> slidewave::sweep::run::Stop {
+        Some(self.stop.clone())
+    }
+
     /// A [`slidewave::sim::ProgressFn`] that forwards to the waiting thread.
     pub fn progress_fn(&self) -> slidewave::sim::ProgressFn {
         let tx = self.tx.clone();
@@ -85,22 +90,22 @@ pub fn supervise<T: Send>(
                 out
             });
             let mut pending: Option<PyErr> = None;
-            let mut fail = |e: PyErr| {
-                if pending.is_none() {
-                    pending = Some(e);
-                }
+            // The first exception is kept; any exception asks the work to stop.
+            let fail = |pending: &mut Option<PyErr>, e: PyErr| {
+                pending.get_or_insert(e);
                 stop.store(true, Ordering::Relaxed);
             };
             loop {
                 match rx.recv_timeout(POLL) {
                     Ok(Msg::Progress(p)) => {
-                        if let Some(cb) = callback {
+                        // After an exception the callback is not called again.
+                        if let (Some(cb), None) = (callback, &pending) {
                             let r = Python::attach(|py| -> PyResult<()> {
                                 cb.bind(py).call1((progress_dict(py, &p)?,))?;
                                 Ok(())
                             });
                             if let Err(e) = r {
-                                fail(e);
+                                fail(&mut pending, e);
                             }
                         }
                     }
@@ -108,7 +113,7 @@ pub fn supervise<T: Send>(
                     Err(RecvTimeoutError::Timeout) => {}
                 }
                 if let Err(e) = Python::attach(|py| py.check_signals()) {
-                    fail(e);
+                    fail(&mut pending, e);
                 }
             }
             let out = worker.join().unwrap_or_else(|p| std::panic::resume_unwind(p));

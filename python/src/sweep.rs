@@ -113,7 +113,8 @@ impl Plan {
             pyo3::exceptions::PyIndexError::new_err(format!("case {case}: the plan has {} cases", cases.len()))
         })?;
         let pool = pool(threads)?;
-        let row = supervise(py, Some(&pool), None, |_| run::run_case(&self.plan, &dir, case, values))?;
+        let row =
+            supervise(py, Some(&pool), None, |seam| run::run_case_until(&self.plan, &dir, case, values, &seam.stop()))?;
         row_dict(py, &self.plan, &row)
     }
 
@@ -132,8 +133,10 @@ impl Plan {
         quiet: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let plan_path = self.plan.plan_path.clone();
-        let rep = supervise(py, None, None, |_| run::run_sweep(&plan_path, &out, jobs.max(1), shard, quiet, fresh))?
-            .map_err(|e| error(py, e))?;
+        let rep = supervise(py, None, None, |seam| {
+            run::run_sweep_until(&plan_path, &out, jobs.max(1), shard, quiet, fresh, &seam.stop())
+        })?
+        .map_err(|e| error(py, e))?;
         let d = PyDict::new(py);
         d.set_item("csv", rep.csv.display().to_string())?;
         d.set_item("plots", paths(&rep.plots))?;
@@ -157,8 +160,10 @@ impl Plan {
     ) -> PyResult<Bound<'py, PyDict>> {
         let pool = pool(threads)?;
         let plan_path: &Path = &self.plan.plan_path;
-        let rep = supervise(py, Some(&pool), None, |_| slidewave::sweep::tune(plan_path, &out, quiet))?
-            .map_err(|e| error(py, e))?;
+        let rep = supervise(py, Some(&pool), None, |seam| {
+            slidewave::sweep::tune_until(plan_path, &out, quiet, &seam.stop())
+        })?
+        .map_err(|e| error(py, e))?;
         let d = PyDict::new(py);
         d.set_item("best", row_dict(py, &self.plan, &rep.best)?)?;
         d.set_item("value", rep.value)?;

@@ -60,34 +60,52 @@ def test_open_run_and_pandas(tmp_path, tiny):
     assert df["body"].iloc[0] == "block"
 
 
-def test_progress_callback_and_gil_released(tmp_path, tiny):
+def test_progress_reports_end_at_the_final_time(tmp_path, tiny):
     reports = []
+    run = slidewave.load(tiny).run(tmp_path / "p", threads=THREADS, progress=reports.append)
+    assert run.status == "ok" and len(reports) >= 1
+    assert [r["t"] for r in reports] == sorted(r["t"] for r in reports)
+    assert reports[-1]["t"] == pytest.approx(run.summary["simulated_time_s"])
+    assert reports[-1]["steps"] == run.summary["steps"]
+    assert reports[-1]["end_time"] == 0.3
+
+
+def test_gil_released_and_callback_exception_stops_the_run(tmp_path, tiny):
+    """A run of about 1.2 s of wall time, ended by its progress callback: another Python
+    thread runs all along, and the callback's exception comes out of run()."""
+
+    class Enough(Exception):
+        pass
+
+    reports = []
+
+    def progress(p):
+        reports.append(p)
+        if p["wall_s"] > 1.2:
+            raise Enough()
+
     ticks = []
-    running = threading.Event()
     done = threading.Event()
 
     def other_thread():
-        running.wait()
         while not done.is_set():
             ticks.append(time.perf_counter())
             time.sleep(0.002)
 
     th = threading.Thread(target=other_thread)
     th.start()
-    scene = slidewave.load(tiny, end_time=2.5)
     t0 = time.perf_counter()
-    running.set()
-    run = scene.run(tmp_path / "p", threads=THREADS, progress=reports.append)
-    t1 = time.perf_counter()
-    done.set()
-    th.join()
-    assert run.status == "ok"
-    # Reports arrive as the run goes and once at the end, at its final time.
-    assert len(reports) >= 2, reports
-    assert [r["t"] for r in reports] == sorted(r["t"] for r in reports)
-    assert reports[-1]["t"] == pytest.approx(run.summary["simulated_time_s"])
-    assert reports[-1]["steps"] == run.summary["steps"]
-    # Another Python thread ran all along the run: the GIL was released.
+    try:
+        with pytest.raises(Enough):
+            slidewave.load(tiny, end_time=600.0).run(tmp_path / "g", threads=THREADS, progress=progress)
+    finally:
+        t1 = time.perf_counter()
+        done.set()
+        th.join()
+    assert slidewave.open_run(tmp_path / "g").status == "interrupted"
+    # Reports came during the run, about every 0.25 s, and none after the exception.
+    assert len(reports) >= 4 and reports[-1]["wall_s"] > 1.2 and reports[-2]["wall_s"] <= 1.2
+    # The other thread ticked through the whole run: the GIL was released.
     during = [t for t in ticks if t0 < t < t1]
     assert len(during) > 0.25 * (t1 - t0) / 0.002, (len(during), t1 - t0)
 
@@ -107,16 +125,3 @@ def test_keyboard_interrupt_stops_the_run(tmp_path, tiny):
     assert 0.0 < run.summary["simulated_time_s"] < 120.0
     # What was written up to the stop is complete, up to the stop time.
     assert run.gauges["t"][-1] == pytest.approx(run.summary["simulated_time_s"], abs=1e-6)
-
-
-def test_callback_exception_stops_the_run(tmp_path, tiny):
-    class Enough(Exception):
-        pass
-
-    def progress(p):
-        if p["t"] > 0.05:
-            raise Enough()
-
-    with pytest.raises(Enough):
-        slidewave.load(tiny, end_time=120.0).run(tmp_path / "c", threads=THREADS, progress=progress)
-    assert slidewave.open_run(tmp_path / "c").status == "interrupted"

@@ -105,3 +105,34 @@ def test_bad_plan_raises(tmp_path, repo, measured):
         p = write_plan(tmp_path, repo, measured, 'Param(path: "block.friction", values: [0.1])')
         p.write_text(p.read_text().replace('metric: "rmse"', 'metric: "rmsd"'))
         slidewave.Plan(p)
+
+
+def test_keyboard_interrupt_stops_a_sweep(tmp_path, tiny):
+    """Ctrl-C in a sweep: the running case stops (status interrupted, so a later sweep reruns
+    it), no further case starts, and KeyboardInterrupt is raised."""
+    import os
+    import signal
+    import threading
+    import time
+
+    data = tmp_path / "flat.csv"
+    data.write_text("t,eta\n0,0\n0.1,0\n0.2,0\n")
+    plan_path = tmp_path / "long.ron"
+    plan_path.write_text(
+        f"""Plan(
+    scene: "{tiny}",
+    set: {{ "end_time": "120" }},
+    params: [Param(path: "block.friction", values: [0.1, 0.2])],
+    objective: Objective(data: "{data}", data_column: "eta", sim_column: "near"),
+)"""
+    )
+    plan = slidewave.Plan(plan_path)
+    timer = threading.Timer(0.7, os.kill, (os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        plan.sweep(tmp_path / "out")
+    timer.cancel()
+    assert time.perf_counter() - t0 < 20.0
+    assert slidewave.open_run(plan.case_dir(tmp_path / "out", 0)).status == "interrupted"
+    assert not plan.case_dir(tmp_path / "out", 1).exists()

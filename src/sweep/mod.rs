@@ -29,6 +29,6 @@ pub mod tune;
 
 pub use objective::Metric;
 pub use plan::{Plan, SweepPlan};
-pub use run::{collect, parse_shard, run_sweep, SweepReport};
+pub use run::{collect, parse_shard, run_sweep, run_sweep_until, SweepReport};
 pub use table::CaseRow;
-pub use tune::{tune, TuneReport};
+pub use tune::{tune, tune_until, TuneReport};

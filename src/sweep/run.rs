@@ -9,8 +9,18 @@ use anyhow::{anyhow, bail, Context};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Set from outside (Python's KeyboardInterrupt) to end a sweep or tune early: the running
+/// cases stop at the end of their current step with `status: "interrupted"` (so a later
+/// sweep reruns them) and no further case starts. See [`sim::RunOptions::stop`].
+pub type Stop = Option<Arc<AtomicBool>>;
+
+/// Whether `stop` has been set.
+pub fn stopped(stop: &Stop) -> bool {
+    stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed))
+}
 
 /// What a sweep did.
 #[derive(Clone, Debug)]
@@ -97,6 +107,11 @@ pub fn row_from_dir(dir: &Path, case: usize, values: &[f64], objs: &[ObjectiveSp
 /// Runs one case from scratch in `dir` (the folder is emptied first) and returns its row.
 /// A run that cannot start gets status `error` and no `summary.json`, so it is rerun later.
 pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> CaseRow {
+    run_case_until(plan, dir, case, values, &None)
+}
+
+/// [`run_case`] that ends early, with status `interrupted`, once `stop` is set.
+pub fn run_case_until(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64], stop: &Stop) -> CaseRow {
     let go = || -> anyhow::Result<()> {
         if dir.exists() {
             std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
@@ -106,7 +121,7 @@ pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> Ca
         let info = serde_json::json!({ "case": case, "params": params, "overrides": plan.case_overrides(values) });
         std::fs::write(dir.join("case.json"), serde_json::to_string_pretty(&info)?)?;
         let loaded = plan.load_case(values)?;
-        sim::run(&loaded, &RunOptions::new(dir.to_path_buf(), true))?;
+        sim::run(&loaded, &RunOptions { stop: stop.clone(), ..RunOptions::new(dir.to_path_buf(), true) })?;
         Ok(())
     };
     match go() {
@@ -133,6 +148,20 @@ pub fn run_sweep(
     shard: Option<(usize, usize)>,
     quiet: bool,
     fresh: bool,
+) -> anyhow::Result<SweepReport> {
+    run_sweep_until(plan_path, out, jobs, shard, quiet, fresh, &None)
+}
+
+/// [`run_sweep`] that ends early once `stop` is set (see [`Stop`]); `sweep.csv` then has the
+/// rows of the cases that ran, the interrupted ones with status `interrupted`.
+pub fn run_sweep_until(
+    plan_path: &Path,
+    out: &Path,
+    jobs: usize,
+    shard: Option<(usize, usize)>,
+    quiet: bool,
+    fresh: bool,
+    stop: &Stop,
 ) -> anyhow::Result<SweepReport> {
     let plan = SweepPlan::load(plan_path)?;
     let cases = plan.cases()?;
@@ -180,7 +209,7 @@ pub fn run_sweep(
             jobs.max(1)
         );
     }
-    rows.extend(run_parallel(&plan, &todo, &cases, jobs, quiet, &dir_of)?);
+    rows.extend(run_parallel(&plan, &todo, &cases, jobs, quiet, &dir_of, stop)?);
     rows.sort_by_key(|r| r.case);
     let csv = out.join("sweep.csv");
     table::write_csv(&csv, &meta.params, &rows)?;
@@ -205,6 +234,7 @@ fn run_parallel(
     jobs: usize,
     quiet: bool,
     dir_of: &(dyn Fn(usize) -> PathBuf + Sync),
+    stop: &Stop,
 ) -> anyhow::Result<Vec<CaseRow>> {
     let jobs = jobs.max(1).min(todo.len().max(1));
     let ncpu = std::env::var("RAYON_NUM_THREADS")
@@ -222,9 +252,12 @@ fn run_parallel(
                 // One pool per worker, reused by its cases: jobs × threads ≈ ncpus.
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
                 loop {
+                    if stopped(stop) {
+                        return Ok(());
+                    }
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&i) = todo.get(k) else { return Ok(()) };
-                    let row = pool.install(|| run_case(plan, &dir_of(i), i, &cases[i]));
+                    let row = pool.install(|| run_case_until(plan, &dir_of(i), i, &cases[i], stop));
                     if !quiet {
                         eprintln!(
                             "case {i}: {} · {} · {:.2} s · {} {:.5}",

@@ -4,7 +4,7 @@
 use super::nelder_mead::{minimise, NmOptions};
 use super::objective::Metric;
 use super::plan::{ParamSpec, SweepPlan};
-use super::run::run_case;
+use super::run::{run_case_until, stopped, Stop};
 use super::table::{self, CaseRow};
 use anyhow::{bail, Context};
 use std::collections::BTreeMap;
@@ -75,6 +75,12 @@ fn scene_value(scene: &crate::scene::Scene, path: &str) -> Option<f64> {
 /// row per evaluation as it finishes, and the optimum goes to `out/best.json` (`params` keyed
 /// by path, `r, mae, rmse, nse, nrmse`, `metric`, `value`, `eval`, `evals`, `converged`).
 pub fn tune(plan_path: &Path, out: &Path, quiet: bool) -> anyhow::Result<TuneReport> {
+    tune_until(plan_path, out, quiet, &None)
+}
+
+/// [`tune`] that ends early once `stop` is set (see [`Stop`]): the running evaluation is
+/// interrupted, no further one runs, and the best so far is reported.
+pub fn tune_until(plan_path: &Path, out: &Path, quiet: bool, stop: &Stop) -> anyhow::Result<TuneReport> {
     let plan = SweepPlan::load(plan_path)?;
     let raw = &plan.raw;
     for p in &plan.params {
@@ -128,9 +134,12 @@ pub fn tune(plan_path: &Path, out: &Path, quiet: bool) -> anyhow::Result<TuneRep
         if let Some(&f) = cache.get(&key) {
             return f;
         }
+        if stopped(stop) {
+            return f64::INFINITY;
+        }
         let k = rows.len();
         let dir = out.join(table::case_dir_name("eval", k, raw.max_evals));
-        let row = run_case(&plan, &dir, k, &values);
+        let row = run_case_until(&plan, &dir, k, &values, stop);
         let f = if row.status == "ok" { plan.metric.loss(&row.stats) } else { f64::INFINITY };
         if !quiet {
             eprintln!(
