@@ -59,18 +59,45 @@ class Scene:
     def __init__(self, native: Any) -> None:
         self._native = native
 
-    name = property(lambda self: self._native.name, doc="The scene's name.")
-    path = property(lambda self: Path(self._native.path), doc="The scene file.")
-    dx = property(lambda self: self._native.dx, doc="Particle spacing (m).")
-    h = property(lambda self: self._native.h, doc="Smoothing length (m).")
-    end_time = property(lambda self: self._native.end_time, doc="Simulated end time (s).")
-    scheme = property(lambda self: self._native.scheme, doc="``Modified`` or ``Paper``.")
-    hash = property(
-        lambda self: self._native.hash, doc="SHA-256 of the file text and overrides (``scene_hash`` in summary.json)."
-    )
-    overrides = property(
-        lambda self: list(self._native.overrides), doc="The ``key=value`` overrides applied, dx and end_time included."
-    )
+    @property
+    def name(self) -> str:
+        """The scene's name (the default run directory is ``runs/<name>``)."""
+        return self._native.name
+
+    @property
+    def path(self) -> Path:
+        """The scene file."""
+        return Path(self._native.path)
+
+    @property
+    def dx(self) -> float:
+        """Particle spacing (m)."""
+        return self._native.dx
+
+    @property
+    def h(self) -> float:
+        """Smoothing length (m), h_factor · dx."""
+        return self._native.h
+
+    @property
+    def end_time(self) -> float:
+        """Simulated end time (s)."""
+        return self._native.end_time
+
+    @property
+    def scheme(self) -> str:
+        """``Modified`` or ``Paper``."""
+        return self._native.scheme
+
+    @property
+    def hash(self) -> str:
+        """SHA-256 of the file text and the overrides (``scene_hash`` in summary.json)."""
+        return self._native.hash
+
+    @property
+    def overrides(self) -> list[str]:
+        """The ``key=value`` overrides applied, dx and end_time included, in order."""
+        return list(self._native.overrides)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole scene, defaults included, as nested dicts and lists."""
