@@ -25,6 +25,14 @@ enum Msg {
     Done,
 }
 
+struct DoneOnDrop<'a>(&'a Sender<Msg>);
+
+impl Drop for DoneOnDrop<'_> {
+    fn drop(&mut self) {
+        let _ = self.0.send(Msg::Done);
+    }
+}
+
 /// Handed to the work: where to send progress, and the flag that asks it to stop.
 pub struct Seam {
     tx: Sender<Msg>,
@@ -67,9 +75,10 @@ fn progress_dict<'py>(py: Python<'py>, p: &Progress) -> PyResult<Bound<'py, PyDi
     Ok(d)
 }
 
-/// Runs `work` (inside `pool` when given) on a worker thread with the GIL released, calling `callback`
-/// (if any) with a progress dict for each report, and returns its result, or the first
-/// exception raised by a signal handler or the callback (after `work` has returned).
+/// Runs `work` (inside `pool` when given) on a worker thread with the GIL released, calling
+/// `callback` (if any) with a progress dict for each report, and returns its result, or the
+/// first exception raised by a signal handler or the callback (after `work` has returned). A
+/// panic in `work` is resumed here (PyO3 raises it as PanicException).
 pub fn supervise<T: Send>(
     py: Python<'_>,
     pool: Option<&rayon::ThreadPool>,
@@ -82,12 +91,12 @@ pub fn supervise<T: Send>(
     let (out, pending) = py.detach(move || {
         std::thread::scope(|s| {
             let worker = s.spawn(|| {
-                let out = match pool {
+                // Sent on return and on a panic alike, so the wait below always ends.
+                let _done = DoneOnDrop(&seam.tx);
+                match pool {
                     Some(p) => p.install(|| work(&seam)),
                     None => work(&seam),
-                };
-                let _ = seam.tx.send(Msg::Done);
-                out
+                }
             });
             let mut pending: Option<PyErr> = None;
             // The first exception is kept; any exception asks the work to stop.
