@@ -319,6 +319,8 @@ pub fn main() -> anyhow::Result<i32> {
                 fresh,
                 case_timeout,
                 limits: Limits { max_particles },
+                // Ctrl-C ends the running cases as `interrupted` and starts no new one.
+                stop: Some(stop_on_signals()?),
             };
             let rep = slidewave::sweep::run_sweep_with(&plan, &out, &opts)?;
             Ok(if rep.rows.iter().any(|r| r.status == "error") { 1 } else { 0 })

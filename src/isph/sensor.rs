@@ -37,7 +37,6 @@ pub fn wall_kernel_integral(k: &Kernel, dx: f64, layers: usize) -> f64 {
     c
 }
 
-
 impl SensorPatch {
     /// The patch of a fixed solid's boundary particles centred on `at`: the nearest boundary
     /// particle gives the solid and its normal n; the patch is that solid's particles, of
@@ -80,7 +79,6 @@ impl SensorPatch {
 }
 
 impl Solver {
-
     /// Mean normal pressure on each patch over the last step (Pa):
     /// p = −Σ_{w∈patch} Σ_i V_i V_w 2 P_s,i ∇_i W_iw·n / (2 c L), the pairwise load of
     /// `body_loads` with the pair's pressure taken on the wall surface,

@@ -8,6 +8,14 @@ use crate::probes;
 use crate::scene::LoadedScene;
 use std::path::{Path, PathBuf};
 
+/// Wall pressure sensors: the series, the patches, and scratch.
+struct WallSensors {
+    series: Series,
+    patches: Vec<SensorPatch>,
+    member: Vec<u16>,
+    vals: Vec<f64>,
+}
+
 pub struct Recorder {
     dir: PathBuf,
     scene: crate::scene::Scene,
@@ -16,8 +24,7 @@ pub struct Recorder {
     pressure: Option<Series>,
     runup: Option<(Series, Vec<usize>)>,
     bodies: Option<Series>,
-    /// Wall pressure sensors: their patches, scratch and the series.
-    wall: Option<(Series, Vec<SensorPatch>, Vec<u16>, Vec<f64>)>,
+    wall: Option<WallSensors>,
     /// The energy ledger, a row per step (`isph::energy`).
     energy: Series,
     next_probe: f64,
@@ -137,20 +144,26 @@ impl Recorder {
         } else {
             let mut patches = vec![];
             for (k, ws) in o.wall_sensors.iter().enumerate() {
-                let p = SensorPatch::new(&b.parts, [ws.at.0, ws.at.1], ws.diameter, s.dx, &b.solver.cfg.kernel).ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "output.wall_sensors.{k} (`{}`): no fixed wall within its diameter of ({}, {})",
-                        ws.name,
-                        ws.at.0,
-                        ws.at.1
-                    )
-                })?;
+                let p = SensorPatch::new(&b.parts, [ws.at.0, ws.at.1], ws.diameter, s.dx, &b.solver.cfg.kernel)
+                    .ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "output.wall_sensors.{k} (`{}`): no fixed wall within its diameter of ({}, {})",
+                            ws.name,
+                            ws.at.0,
+                            ws.at.1
+                        )
+                    })?;
                 patches.push(p);
             }
             written.push("wall_pressure.csv".into());
             let n = patches.len();
             let header = std::iter::once("t".into()).chain(o.wall_sensors.iter().map(|g| g.name.clone())).collect();
-            Some((open("wall_pressure.csv", header)?, patches, vec![], vec![0.0; n]))
+            Some(WallSensors {
+                series: open("wall_pressure.csv", header)?,
+                patches,
+                member: vec![],
+                vals: vec![0.0; n],
+            })
         };
         let runup = if o.runup.is_empty() {
             None
@@ -239,7 +252,7 @@ impl Recorder {
                     .collect();
                 g.row(t, &vals).map_err(io(&g.path.clone()))?;
             }
-            if let Some((series, patches, member, vals)) = &mut self.wall {
+            if let Some(WallSensors { series, patches, member, vals }) = &mut self.wall {
                 // Before the first step there is no neighbour list: the sensors read nothing yet.
                 if b.solver.nl.queries() == b.parts.nf {
                     b.solver.sensor_pressures(&b.parts, patches, member, vals);

@@ -9,8 +9,18 @@ use anyhow::{anyhow, bail, Context};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Set from outside (Python's KeyboardInterrupt) to end a sweep or tune early: the running
+/// cases stop at the end of their current step with `status: "interrupted"` (so a later
+/// sweep reruns them) and no further case starts. See [`sim::RunOptions::stop`].
+pub type Stop = Option<Arc<AtomicBool>>;
+
+/// Whether `stop` has been set.
+pub fn stopped(stop: &Stop) -> bool {
+    stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed))
+}
 
 /// What a sweep did.
 #[derive(Clone, Debug)]
@@ -122,17 +132,29 @@ struct Timer {
 }
 
 impl Timer {
-    fn start(limit: f64, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Timer {
+    /// Sets `stop` after `limit` seconds (and `fired`), or at once when `external` is set.
+    fn start(limit: f64, external: Stop, stop: std::sync::Arc<std::sync::atomic::AtomicBool>) -> Timer {
         let (tx, rx) = std::sync::mpsc::channel::<()>();
         let fired = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let f = fired.clone();
         let thread = std::thread::spawn(move || {
-            // A message or a hang-up (the guard dropped) means the case ended in time.
-            if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
-                rx.recv_timeout(std::time::Duration::from_secs_f64(limit))
-            {
-                f.store(true, Ordering::SeqCst);
-                stop.store(true, Ordering::SeqCst);
+            let t0 = std::time::Instant::now();
+            loop {
+                let left = limit - t0.elapsed().as_secs_f64();
+                if left <= 0.0 {
+                    f.store(true, Ordering::SeqCst);
+                    stop.store(true, Ordering::SeqCst);
+                    return;
+                }
+                if stopped(&external) {
+                    stop.store(true, Ordering::SeqCst);
+                    return;
+                }
+                // A message or a hang-up (the guard dropped) means the case ended in time.
+                match rx.recv_timeout(std::time::Duration::from_secs_f64(left.min(0.05))) {
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                    _ => return,
+                }
             }
         });
         Timer { done: Some(tx), fired, thread: Some(thread) }
@@ -154,6 +176,11 @@ impl Drop for Timer {
 /// recorded as `timeout` (its `summary.json` says `interrupted`, so a restart reruns it); a
 /// run that cannot start gets `error` and no `summary.json`, so it is rerun later.
 pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> CaseRow {
+    run_case_until(plan, dir, case, values, &None)
+}
+
+/// [`run_case`] that also ends early, with status `interrupted`, once `stop` is set.
+pub fn run_case_until(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64], stop: &Stop) -> CaseRow {
     let mut refused: Option<String> = None;
     let mut timed_out = false;
     let mut go = || -> anyhow::Result<()> {
@@ -171,11 +198,11 @@ pub fn run_case(plan: &SweepPlan, dir: &Path, case: usize, values: &[f64]) -> Ca
                 return Ok(());
             }
         };
-        let mut opts = RunOptions::new(dir.to_path_buf(), true);
+        let mut opts = RunOptions { stop: stop.clone(), ..RunOptions::new(dir.to_path_buf(), true) };
         let timer = plan.case_timeout.map(|limit| {
-            let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-            opts.stop = Some(stop.clone());
-            Timer::start(limit, stop)
+            let own = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            opts.stop = Some(own.clone());
+            Timer::start(limit, stop.clone(), own)
         });
         let result = sim::run(&loaded, &opts);
         timed_out = timer.as_ref().is_some_and(|t| t.fired.load(Ordering::SeqCst));
@@ -228,6 +255,24 @@ pub fn run_sweep(
     run_sweep_with(plan_path, out, &SweepOptions { jobs, shard, quiet, fresh, ..Default::default() })
 }
 
+/// [`run_sweep`] that ends early once `stop` is set (see [`Stop`]); `sweep.csv` then has the
+/// rows of the cases that ran, the interrupted ones with status `interrupted`.
+pub fn run_sweep_until(
+    plan_path: &Path,
+    out: &Path,
+    jobs: usize,
+    shard: Option<(usize, usize)>,
+    quiet: bool,
+    fresh: bool,
+    stop: &Stop,
+) -> anyhow::Result<SweepReport> {
+    run_sweep_with(
+        plan_path,
+        out,
+        &SweepOptions { jobs, shard, quiet, fresh, stop: stop.clone(), ..Default::default() },
+    )
+}
+
 /// How to run a sweep (the flags of `slidewave sweep`).
 #[derive(Clone, Debug, Default)]
 pub struct SweepOptions {
@@ -238,6 +283,9 @@ pub struct SweepOptions {
     /// Overrides the plan's `case_timeout` (s).
     pub case_timeout: Option<f64>,
     pub limits: crate::scene::Limits,
+    /// Set from outside (Python's KeyboardInterrupt): running cases end `interrupted`, and
+    /// no new case starts.
+    pub stop: Stop,
 }
 
 /// [`run_sweep`] with every option. A case whose scene is refused by validation is recorded
@@ -294,7 +342,7 @@ pub fn run_sweep_with(plan_path: &Path, out: &Path, o: &SweepOptions) -> anyhow:
             jobs.max(1)
         );
     }
-    rows.extend(run_parallel(&plan, &todo, &cases, jobs, quiet, &dir_of)?);
+    rows.extend(run_parallel(&plan, &todo, &cases, jobs, quiet, &dir_of, &o.stop)?);
     rows.sort_by_key(|r| r.case);
     let csv = out.join("sweep.csv");
     table::write_csv(&csv, &meta.params, &rows)?;
@@ -319,6 +367,7 @@ fn run_parallel(
     jobs: usize,
     quiet: bool,
     dir_of: &(dyn Fn(usize) -> PathBuf + Sync),
+    stop: &Stop,
 ) -> anyhow::Result<Vec<CaseRow>> {
     let jobs = jobs.max(1).min(todo.len().max(1));
     let ncpu = std::env::var("RAYON_NUM_THREADS")
@@ -336,9 +385,12 @@ fn run_parallel(
                 // One pool per worker, reused by its cases: jobs × threads ≈ ncpus.
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
                 loop {
+                    if stopped(stop) {
+                        return Ok(());
+                    }
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&i) = todo.get(k) else { return Ok(()) };
-                    let row = pool.install(|| run_case(plan, &dir_of(i), i, &cases[i]));
+                    let row = pool.install(|| run_case_until(plan, &dir_of(i), i, &cases[i], stop));
                     if !quiet {
                         eprintln!(
                             "case {i}: {} · {} · {:.2} s · {} {:.5}",
