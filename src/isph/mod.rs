@@ -22,7 +22,7 @@ mod surface;
 mod viscous;
 
 pub use energy::{EnergyStep, EnergyTotals};
-pub use sensor::SensorPatch;
+pub use sensor::{wall_kernel_integral, SensorPatch};
 pub use step::StepReport;
 pub use viscous::RheologyStats;
 
