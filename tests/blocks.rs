@@ -3,14 +3,6 @@
 
 mod common;
 use common::*;
-use slidewave::sim::{self, RunOptions};
-
-fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
-    let out = out_dir(name);
-    let s = sim::run(loaded, &RunOptions::new(out.clone(), true)).unwrap();
-    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
-    out
-}
 
 fn displacement(out: &std::path::Path) -> (Vec<f64>, Vec<f64>) {
     let p = out.join("bodies.csv");
@@ -21,7 +13,7 @@ fn displacement(out: &std::path::Path) -> (Vec<f64>, Vec<f64>) {
 
 #[test]
 fn dry_slide_follows_coulomb_law_and_stopper_stops_it() {
-    let out = run(&scene("dry_slide.ron", &[], None, Some(1.2)), "dry_slide");
+    let out = run_ok(&scene("dry_slide.ron", &[], None, Some(1.2)), "dry_slide");
     let (t, s) = displacement(&out);
     let a = 9.81 * (30f64.to_radians().sin() - 0.2 * 30f64.to_radians().cos());
     assert!((a - 3.2059).abs() < 1e-3);
@@ -30,11 +22,11 @@ fn dry_slide_follows_coulomb_law_and_stopper_stops_it() {
         assert!((si - exact).abs() / exact < 0.005, "t = {ti}: {si} vs {exact}");
     }
     // tan 30° = 0.577 ≤ μ = 0.7: it sticks.
-    let out = run(&scene("dry_slide.ron", &["block.friction=0.7"], None, Some(1.0)), "dry_slide_stick");
+    let out = run_ok(&scene("dry_slide.ron", &["block.friction=0.7"], None, Some(1.0)), "dry_slide_stick");
     let (_, s) = displacement(&out);
     assert!(s.iter().all(|v| *v < 1e-4), "moved {:?}", s.last());
     // Long enough to reach the stopper: it stops there without tumbling.
-    let out = run(&scene("dry_slide.ron", &[], None, Some(2.5)), "dry_slide_stop");
+    let out = run_ok(&scene("dry_slide.ron", &[], None, Some(2.5)), "dry_slide_stop");
     let p = out.join("bodies.csv");
     let (vx, angle) = (column(&p, "vx"), column(&p, "angle"));
     assert!(vx.last().unwrap().abs() < 1e-2, "still moving: {:?}", vx.last());
@@ -50,7 +42,7 @@ fn submerged_fixed_block_feels_buoyancy() {
         block: Some((name: \"block\", points: [(0.9, 0.4), (1.1, 0.4), (1.1, 0.6), (0.9, 0.6)], density: Some(2000.0),
                      motion: LnCosh(a0: 1.0, u_t: 1.0, stop: 0.0))),
         output: (probe_interval: 0.02))";
-    let out = run(&scene_text("buoyancy", text), "buoyancy");
+    let out = run_ok(&scene_text("buoyancy", text), "buoyancy");
     let p = out.join("bodies.csv");
     let fy = column(&p, "fp_y");
     let t = times(&p);
@@ -72,7 +64,7 @@ fn prescribed_slide_is_followed_and_loaded() {
     let mut loaded = scene_text("prescribed", &text);
     loaded.scene =
         slidewave::scene::load::apply_overrides(&loaded.scene, &["dx=0.06".into(), "end_time=0.4".into()]).unwrap();
-    let out = run(&loaded, "prescribed_lncosh");
+    let out = run_ok(&loaded, "prescribed_lncosh");
     let (t, s) = displacement(&out);
     let (s0, t0) = (1.0 / 2.0, 1.0 / 2.0);
     for (ti, si) in t.iter().zip(&s) {
@@ -88,7 +80,7 @@ fn prescribed_slide_is_followed_and_loaded() {
 #[test]
 fn heinrich_coarse_submarine_and_aerial() {
     for file in ["heinrich_submarine.ron", "heinrich_aerial.ron"] {
-        let out = run(&scene(file, &[], Some(0.036), Some(3.0)), file);
+        let out = run_ok(&scene(file, &[], Some(0.036), Some(3.0)), file);
         let p = out.join("bodies.csv");
         let (x, y, vx) = (column(&p, "x"), column(&p, "y"), column(&p, "vx"));
         let (dxs, dys) = (x.last().unwrap() - x[0], y.last().unwrap() - y[0]);
@@ -114,7 +106,7 @@ fn half_density_body_floats_at_half_height() {
         solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.6), (0.0, 0.0), (2.0, 0.0), (2.0, 1.6)]))],
         block: Some((name: \"box\", points: [(0.9, 0.9), (1.1, 0.9), (1.1, 1.1), (0.9, 1.1)], density: Some(500.0))),
         output: (probe_interval: 0.02, gauges: [(name: \"left\", x: 0.86), (name: \"right\", x: 1.14)]))";
-    let out = run(&scene_text("floating", text), "floating");
+    let out = run_ok(&scene_text("floating", text), "floating");
     let (b, g) = (out.join("bodies.csv"), out.join("gauges.csv"));
     let (y, left, right) = (column(&b, "y"), column(&g, "left"), column(&g, "right"));
     let n = y.len().min(left.len());

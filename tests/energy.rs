@@ -3,21 +3,13 @@
 
 mod common;
 use common::*;
-use slidewave::sim::{self, RunOptions};
-
-fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
-    let out = out_dir(name);
-    let s = sim::run(loaded, &RunOptions::new(out.clone(), true)).unwrap();
-    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
-    out
-}
 
 /// Every row of energy.csv: E = KE + PE, and the stage entries add up to the change of E
 /// from the previous row, to round-off; the summary's totals are the columns' sums.
 #[test]
 fn ledger_closes_on_a_standing_wave() {
     let loaded = scene("standing_wave.ron", &[], Some(0.04), Some(1.0));
-    let out = run(&loaded, "energy_standing_wave");
+    let out = run_ok(&loaded, "energy_standing_wave");
     let col = |c: &str| column(&out.join("energy.csv"), c);
     let (ke, pe, e) = (col("ke"), col("pe"), col("e"));
     let stages: Vec<Vec<f64>> = ["w_reproject", "w_viscous", "w_pressure", "w_gravity", "pe_drift", "pe_shifting"]
@@ -50,7 +42,7 @@ fn ledger_closes_on_a_standing_wave() {
 #[test]
 fn ledger_books_the_block() {
     let loaded = scene("heinrich_submarine.ron", &[], Some(0.05), Some(0.4));
-    let out = run(&loaded, "energy_block");
+    let out = run_ok(&loaded, "energy_block");
     let col = |c: &str| column(&out.join("energy.csv"), c);
     let (bke, bpe) = (col("body_ke"), col("body_pe"));
     let n = bke.len();
@@ -73,7 +65,7 @@ fn ledger_books_the_block() {
 fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
     let set = ["modified.gradient=Symmetric", "modified.advection=Symplectic"];
     let loaded = scene("dam_break_martin_moyce.ron", &set, Some(0.04), Some(3.0));
-    let out = run(&loaded, "energy_mm_symmetric");
+    let out = run_ok(&loaded, "energy_mm_symmetric");
     let e = column(&out.join("energy.csv"), "e");
     let rise = e.iter().map(|v| v - e[0]).fold(f64::MIN, f64::max);
     assert!(rise <= 1e-9 * e[0].abs(), "fluid energy rose by {rise} J/m");
@@ -90,7 +82,7 @@ fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
 #[ignore]
 fn still_water_ten_seconds() {
     let loaded = scene("still_water.ron", &[], None, Some(10.0));
-    let out = run(&loaded, "energy_still_10s");
+    let out = run_ok(&loaded, "energy_still_10s");
     let s = summary(&out);
     let vmax = s["final"]["max_speed"].as_f64().unwrap();
     let rise = s["energy"]["fluid_max_rise"].as_f64().unwrap();

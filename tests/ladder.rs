@@ -7,13 +7,6 @@ use slidewave::compare::{compare, read_series, CompareOptions};
 use slidewave::isph::NoBodies;
 use slidewave::sim::{self, RunOptions};
 
-fn run(loaded: &slidewave::scene::LoadedScene, name: &str) -> std::path::PathBuf {
-    let out = out_dir(name);
-    let s = sim::run(loaded, &RunOptions::new(out.clone(), true)).unwrap();
-    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
-    out
-}
-
 /// One PPE solve on a tank at rest, 20 particles deep: P = ρg(y_s − y) with y_s the free
 /// surface (dx/2 above the top particles); RMS error ≤ 1 % of ρgH, and smaller at 40 deep.
 #[test]
@@ -49,7 +42,7 @@ fn hydrostatic_solve_matches_rho_g_depth() {
 #[test]
 fn still_water_stays_still() {
     let loaded = scene("still_water.ron", &[], None, None);
-    let out = run(&loaded, "still_water");
+    let out = run_ok(&loaded, "still_water");
     let s = summary(&out);
     let vmax = s["final"]["max_speed"].as_f64().unwrap();
     assert!(vmax < 1e-2, "max speed {vmax}");
@@ -170,7 +163,7 @@ fn taylor_green_within_5_percent() {
 fn dam_break_martin_moyce_front() {
     let data = data_dir();
     let loaded = scene("dam_break_martin_moyce.ron", &[], Some(0.04), Some(0.8));
-    let out = run(&loaded, "mm_coarse");
+    let out = run_ok(&loaded, "mm_coarse");
     let obs = read_series(&data.join("dam_break/martin_moyce_1952_n2-2_front.csv"), Some("T"), "Z").unwrap();
     let sim = read_series(&out.join("front.csv"), Some("t"), "front").unwrap();
     let opts =
@@ -197,7 +190,7 @@ fn dam_break_martin_moyce_front() {
 #[test]
 fn dam_break_paper_front_follows_ritter() {
     let loaded = scene("dam_break_paper.ron", &[], None, None);
-    let out = run(&loaded, "paper_ritter");
+    let out = run_ok(&loaded, "paper_ritter");
     let obs = read_series(&root().join("data/ritter_front_L2_H0.1.csv"), Some("T"), "Z").unwrap();
     let sim = read_series(&out.join("front.csv"), Some("t"), "front").unwrap();
     let opts =
@@ -290,7 +283,7 @@ fn still_water_with_wall_gap_does_not_climb() {
         regions: [Rectangle(min: (0.0, 0.0), max: (1.03, 1.0))],
         solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.5), (0.0, 0.0), (1.03, 0.0), (1.03, 1.5)]))])";
     let loaded = scene_text("sw_gap", text);
-    let out = run(&loaded, "sw_gap");
+    let out = run_ok(&loaded, "sw_gap");
     let vmax = summary(&out)["final"]["max_speed"].as_f64().unwrap();
     assert!(vmax < 0.1, "max speed {vmax} m/s");
 }

@@ -15,15 +15,11 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// One step's energy budget (J/m). Works are positive when they add energy to the fluid.
-#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
-pub struct EnergyStep {
-    /// Kinetic and potential energy of the fluid after the step.
-    pub ke: f64,
-    pub pe: f64,
-    /// Kinetic and potential energy of the moving bodies after the step.
-    pub body_ke: f64,
-    pub body_pe: f64,
+/// The stage entries of the fluid's energy budget (J/m), for one step or summed over a run.
+/// Works are positive when they add energy to the fluid.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
+pub struct Works {
     /// ΔKE + ΔPE of putting back fluid particles that entered a solid.
     pub reproject: f64,
     /// Work of the viscous stress (and of the walls' no-slip images) in the prediction.
@@ -40,8 +36,39 @@ pub struct EnergyStep {
     /// Work the fluid's pressure and viscous loads did on the bodies over the step,
     /// F·V̄ dt + T ω̄ dt with V̄, ω̄ the means of the pre- and post-step velocities.
     pub to_bodies: f64,
-    /// ΔE of the fluid less every entry above (round-off, and periodic wrapping).
+    /// ΔE of the fluid less the stage entries (round-off, and periodic wrapping).
     pub residual: f64,
+}
+
+impl Works {
+    /// The sum of the stage entries of the fluid's budget (`to_bodies` and `residual` aside).
+    pub fn stages(&self) -> f64 {
+        self.reproject + self.viscous + self.pressure + self.gravity + self.drift + self.shifting
+    }
+
+    fn add(&mut self, o: &Works) {
+        self.reproject += o.reproject;
+        self.viscous += o.viscous;
+        self.pressure += o.pressure;
+        self.gravity += o.gravity;
+        self.drift += o.drift;
+        self.shifting += o.shifting;
+        self.to_bodies += o.to_bodies;
+        self.residual += o.residual;
+    }
+}
+
+/// One step's energy budget (J/m).
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct EnergyStep {
+    /// Kinetic and potential energy of the fluid after the step.
+    pub ke: f64,
+    pub pe: f64,
+    /// Kinetic and potential energy of the moving bodies after the step.
+    pub body_ke: f64,
+    pub body_pe: f64,
+    #[serde(flatten)]
+    pub w: Works,
 }
 
 impl EnergyStep {
@@ -53,11 +80,6 @@ impl EnergyStep {
     /// Fluid and bodies together.
     pub fn total(&self) -> f64 {
         self.ke + self.pe + self.body_ke + self.body_pe
-    }
-
-    /// The sum of the stage entries of the fluid's budget.
-    pub fn stages(&self) -> f64 {
-        self.reproject + self.viscous + self.pressure + self.gravity + self.drift + self.shifting
     }
 
     /// Column names of `energy.csv` after `t`, in the order of [`EnergyStep::row`].
@@ -87,14 +109,14 @@ impl EnergyStep {
             self.fluid(),
             self.body_ke,
             self.body_pe,
-            self.reproject,
-            self.viscous,
-            self.pressure,
-            self.gravity,
-            self.drift,
-            self.shifting,
-            self.to_bodies,
-            self.residual,
+            self.w.reproject,
+            self.w.viscous,
+            self.w.pressure,
+            self.w.gravity,
+            self.w.drift,
+            self.w.shifting,
+            self.w.to_bodies,
+            self.w.residual,
         ]
     }
 }
@@ -159,14 +181,8 @@ pub struct EnergyTotals {
     pub fluid_max_rise: f64,
     pub fluid_max_rise_t: f64,
     /// Each entry of the ledger summed over the run (J/m).
-    pub reproject: f64,
-    pub viscous: f64,
-    pub pressure: f64,
-    pub gravity: f64,
-    pub drift: f64,
-    pub shifting: f64,
-    pub to_bodies: f64,
-    pub residual: f64,
+    #[serde(flatten)]
+    pub sums: Works,
     /// Largest |residual| of one step relative to max(|KE|, |PE|) of that step: the ledger's
     /// closure, a few times 1e-16 when every stage is booked.
     pub residual_max_relative: f64,
@@ -187,14 +203,7 @@ impl EnergyTotals {
     }
 
     pub fn add(&mut self, e: &EnergyStep, t: f64) {
-        self.reproject += e.reproject;
-        self.viscous += e.viscous;
-        self.pressure += e.pressure;
-        self.gravity += e.gravity;
-        self.drift += e.drift;
-        self.shifting += e.shifting;
-        self.to_bodies += e.to_bodies;
-        self.residual += e.residual;
+        self.sums.add(&e.w);
         self.fluid_final = e.fluid();
         self.total_final = e.total();
         let rise = e.fluid() - self.fluid_initial;
@@ -203,8 +212,8 @@ impl EnergyTotals {
             self.fluid_max_rise_t = t;
         }
         let scale = e.ke.abs().max(e.pe.abs()).max(1e-300);
-        self.residual_max_relative = self.residual_max_relative.max(e.residual.abs() / scale);
-        self.pressure_positive_steps += (e.pressure > 0.0) as usize;
+        self.residual_max_relative = self.residual_max_relative.max(e.w.residual.abs() / scale);
+        self.pressure_positive_steps += (e.w.pressure > 0.0) as usize;
     }
 }
 

@@ -106,7 +106,7 @@ impl Solver {
         }
         let mut ledger = energy::EnergyStep::default();
         let e_start = self.ws.sums.energy(m, g, &self.ws.vel0, &self.ws.pos0);
-        ledger.reproject = (e_start[0] + e_start[1]) - (e_before[0] + e_before[1]);
+        ledger.w.reproject = (e_start[0] + e_start[1]) - (e_before[0] + e_before[1]);
         match self.cfg.scheme {
             Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
             Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
@@ -149,9 +149,9 @@ impl Solver {
         let [wg2, wp] = ws.sums.split_work(m, &ws.u_star, corrected, g_correct, dt);
         let wv_implicit =
             if implicit { ws.sums.split_work(m, &ws.u_corr, &parts.vel[..nf], [0.0; 2], dt)[1] } else { 0.0 };
-        e.viscous = wv + wv_implicit;
-        e.pressure = wp;
-        e.gravity = wg1 + wg2;
+        e.w.viscous = wv + wv_implicit;
+        e.w.pressure = wp;
+        e.w.gravity = wg1 + wg2;
     }
 
     /// Books the drift and the shift of the particles, closes the fluid's budget against the
@@ -174,18 +174,19 @@ impl Solver {
             let d = [x[0] - s[0] - x0[0], x[1] - s[1] - x0[1]];
             [-m * (g[0] * d[0] + g[1] * d[1]), -m * (g[0] * s[0] + g[1] * s[1])]
         });
-        e.drift = drift;
-        e.shifting = shifting;
+        e.w.drift = drift;
+        e.w.shifting = shifting;
         let [ke, pe] = ws.sums.energy(m, g, &parts.vel[..nf], &parts.pos[..nf]);
         e.ke = ke;
         e.pe = pe;
-        e.residual = (ke + pe) - (e_start[0] + e_start[1]) - (e.stages() - e.reproject);
+        e.w.residual = (ke + pe) - (e_start[0] + e_start[1]) - (e.w.stages() - e.w.reproject);
         [e.body_ke, e.body_pe] = bodies.energy();
-        e.to_bodies = 0.0;
+        e.w.to_bodies = 0.0;
         for (k, (l, (v0, w0))) in ws.loads.iter().zip(&ws.twist0).enumerate() {
             let (v1, w1) = (bodies.velocity(k), bodies.angular_velocity(k));
             let f = [l.pressure[0] + l.viscous[0], l.pressure[1] + l.viscous[1]];
-            e.to_bodies += dt * (0.5 * (f[0] * (v0[0] + v1[0]) + f[1] * (v0[1] + v1[1])) + 0.5 * l.torque * (w0 + w1));
+            e.w.to_bodies +=
+                dt * (0.5 * (f[0] * (v0[0] + v1[0]) + f[1] * (v0[1] + v1[1])) + 0.5 * l.torque * (w0 + w1));
         }
     }
 

@@ -252,7 +252,7 @@ pub fn run_sweep(
     quiet: bool,
     fresh: bool,
 ) -> anyhow::Result<SweepReport> {
-    run_sweep_with(plan_path, out, &SweepOptions { jobs, shard, quiet, fresh, ..Default::default() })
+    run_sweep_until(plan_path, out, jobs, shard, quiet, fresh, &None)
 }
 
 /// [`run_sweep`] that ends early once `stop` is set (see [`Stop`]); `sweep.csv` then has the

@@ -16,6 +16,14 @@ pub fn out_dir(name: &str) -> PathBuf {
     d
 }
 
+/// Runs a scene into a fresh `target/test-runs/<name>` and requires it to end ok.
+pub fn run_ok(loaded: &LoadedScene, name: &str) -> PathBuf {
+    let out = out_dir(name);
+    let s = slidewave::sim::run(loaded, &slidewave::sim::RunOptions::new(out.clone(), true)).unwrap();
+    assert_eq!(s.status, "ok", "{name}: {:?}", s.reason);
+    out
+}
+
 /// Loads a scene file of the repo with overrides.
 pub fn scene(file: &str, set: &[&str], dx: Option<f64>, end: Option<f64>) -> LoadedScene {
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
