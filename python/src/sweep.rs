@@ -26,6 +26,7 @@ fn row_dict<'py>(py: Python<'py>, plan: &SweepPlan, r: &CaseRow) -> PyResult<Bou
     }
     d.set_item("params", params)?;
     d.set_item("status", &r.status)?;
+    d.set_item("reason", &r.reason)?;
     d.set_item("wall_time_s", r.wall_time_s)?;
     d.set_item("n", r.stats.n)?;
     d.set_item("r", r.stats.r)?;

@@ -55,7 +55,8 @@ def test_invalid_value_gives_line_and_field(tmp_path, cli):
     with pytest.raises(slidewave.SceneError) as ei:
         slidewave.load(path)
     e = ei.value
-    assert (e.file, e.line, e.column, e.field) == (str(path), 3, None, "end_time")
+    assert (e.file, e.line, e.field) == (str(path), 3, "end_time")
+    assert e.column is not None and e.column >= 1
     assert str(e) == cli_error(cli, path).removeprefix("error: ")
 
 

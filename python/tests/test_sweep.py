@@ -55,7 +55,11 @@ def test_two_case_sweep_equals_cli(tmp_path, repo, measured, cli):
     assert res.table.columns == header
     assert res.table["status"].tolist() == ["ok", "ok"]
     for k, name in enumerate(header):
-        if name not in ("wall_time_s", "status"):
+        if name == "reason":
+            # Both cases ran: no reason in either table (an all-empty column reads as NaN).
+            assert all(r[k] == "" for r in rows)
+            assert all(v != v or v == "" for v in res.table[name].tolist())
+        elif name != "wall_time_s" and name != "status":
             np.testing.assert_array_equal(res.table[name], [float(r[k]) for r in rows], err_msg=name)
     # ... and so is the sweep.csv it wrote, to the digit.
     assert sweep_rows(res.table.path) == sweep_rows(cli_csv)

@@ -261,8 +261,9 @@ impl Solver {
         self.cfg.scheme == Scheme::Paper
             || self.cfg.solve.preconditioner == Preconditioner::Jacobi
             || !pressure::keeps_hierarchy(&self.cfg.solve.amg, &self.ws, &self.psolver)
-            // No hierarchy was ever built (no fluid, or no unknowns yet): nothing to lose.
-            || self.ws.amg_base_iterations == 0
+            // A hierarchy with no coarse level (none built yet, no fluid, or a system so small
+            // it is solved on one level) cannot be kept: the next solve builds one anyway.
+            || self.psolver.amg().num_levels() < 2
     }
 
     pub(crate) fn resize(&mut self, parts: &Particles) {
