@@ -123,5 +123,8 @@ def test_keyboard_interrupt_stops_the_run(tmp_path, tiny):
     run = slidewave.open_run(tmp_path / "i")
     assert run.status == "interrupted"
     assert 0.0 < run.summary["simulated_time_s"] < 120.0
-    # What was written up to the stop is complete, up to the stop time.
-    assert run.gauges["t"][-1] == pytest.approx(run.summary["simulated_time_s"], abs=1e-6)
+    # What was written up to the stop is complete, up to the stop time: the last sample is the
+    # last probe time (0.01 s apart) at or before the stop. An interrupted run writes no
+    # extra sample at the stop, so that a resumed run's files equal an uninterrupted run's.
+    t_stop = run.summary["simulated_time_s"]
+    assert t_stop - 0.01 - 1e-6 <= run.gauges["t"][-1] <= t_stop + 1e-6
