@@ -24,7 +24,7 @@ struct SceneArgs {
     /// Simulated end time (s).
     #[arg(long = "end-time")]
     end_time: Option<f64>,
-    /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3.
+    /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3 (null clears an optional field, e.g. modified.pressure_floor=null).
     #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
     set: Vec<String>,
     /// Refuse a scene whose estimated particle count (from its areas, lengths and dx, before
@@ -53,7 +53,7 @@ enum Cmd {
         /// Simulated end time (s).
         #[arg(long = "end-time")]
         end_time: Option<f64>,
-        /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3.
+        /// Override any scalar scene field by its dotted path, e.g. fluid.viscosity=1e-3 (null clears an optional field, e.g. modified.pressure_floor=null).
         #[arg(long = "set", value_name = "KEY.PATH=VALUE")]
         set: Vec<String>,
         /// Output directory (default runs/<scene name>).

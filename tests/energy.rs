@@ -75,8 +75,8 @@ fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
 
 /// Issue #12's still-water target: 10 s at rest, v_max < 5e-3 m/s, bottom pressure within
 /// 1 %, E never rising. The default scheme FAILS: from about 4.5 s the tank stirs itself up
-/// (v_max 0.90 m/s and E + 38.9 J/m at 10 s), the pressure (+22 J/m) and shifting (+19 J/m)
-/// feeding it. Kept, ignored, so the gap stays visible:
+/// (v_max 0.68 m/s and E + 34 J/m at 10 s with the pressure floor, 0.90 m/s and +38.9 J/m
+/// without), the pressure (+23.6 J/m) and shifting (+11.7 J/m) feeding it. Kept, ignored, so the gap stays visible:
 /// `cargo test --release --test energy -- --ignored`.
 #[test]
 #[ignore]
@@ -92,4 +92,79 @@ fn still_water_ten_seconds() {
     assert!(vmax < 5e-3, "max speed {vmax}");
     assert!((last - exact).abs() / exact < 0.01, "bottom pressure {last} vs {exact}");
     assert!(rise <= 0.0, "energy rose by {rise} J/m");
+}
+
+/// The exact projection (`modified.projection: Exact`, with the hydrostatic split, no
+/// density term and no pressure floor) on the standing wave, at the default step and at a quarter of it: KE + PE
+/// never rises above its initial value, the pressure does negative work, and the smaller step
+/// dissipates less (the error falls with dt). The approximate projection gains +10.7 and
+/// +76 J/m at these two steps (dx 0.02, 3 s; VALIDATION.md, "Energy").
+#[test]
+fn exact_projection_creates_no_energy_at_two_steps() {
+    // The floor would clip the minimiser; the test is of the projection alone.
+    let base = [
+        "modified.hydrostatic_split=true",
+        "modified.projection=Exact",
+        "modified.density_invariance=0",
+        "modified.pressure_floor=null",
+    ];
+    let mut losses = Vec::new();
+    for (name, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
+        let set: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let loaded = scene("standing_wave.ron", &set, Some(0.04), Some(2.0));
+        let out = run_ok(&loaded, &format!("energy_exact_{name}"));
+        let e = column(&out.join("energy.csv"), "e");
+        let rise = e.iter().map(|v| v - e[0]).fold(f64::MIN, f64::max);
+        assert!(rise <= 1e-9 * e[0].abs(), "{name} step: fluid energy rose by {rise} J/m");
+        let p: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
+        assert!(p < 0.0, "{name} step: pressure work {p} J/m");
+        losses.push(e[0] - e[e.len() - 1]);
+    }
+    assert!(losses[1] < losses[0], "the quarter step lost {} J/m, the default step {}", losses[1], losses[0]);
+}
+
+/// The pressure floor (`modified.pressure_floor`, 0 Pa by default) on the standing wave at
+/// the default step and at a quarter of it, 3 s: the pressure's net work (+0.3 and +4.5 J/m
+/// measured) stays below the wave's own energy (6.13 J/m) at both steps, and the quarter step gains at most 1.5 times
+/// what the default step gains. Without the floor the quarter step's pressure does +72 J/m
+/// and E rises by +76 J/m against +10.7 at the default step: tension at the corner where
+/// the surface meets a wall pulled particles down the wall (VALIDATION.md, "Energy").
+#[test]
+fn pressure_floor_keeps_the_quarter_step_from_gaining_energy() {
+    let mut rise = Vec::new();
+    for (name, set) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
+        let loaded = scene("standing_wave.ron", set, None, Some(3.0));
+        let out = run_ok(&loaded, &format!("energy_floor_{name}"));
+        let s = summary(&out);
+        let wp = s["energy"]["pressure"].as_f64().unwrap();
+        assert!(wp < 6.13, "{name} step: pressure work {wp} J/m");
+        rise.push(s["energy"]["fluid_max_rise"].as_f64().unwrap());
+    }
+    assert!(
+        rise[1] <= 1.5 * rise[0].max(0.0),
+        "largest rise of E: {} at the default step, {} at a quarter",
+        rise[0],
+        rise[1]
+    );
+}
+
+/// The hydrostatic split without the density term holds a tank at rest for 10 s: v_max
+/// 0.025 m/s and E rising by at most 0.013 J/m measured, against 0.68 m/s and +34 J/m for the
+/// default (whose test above is ignored). Gravity and the hydrostatic gradient cancel exactly,
+/// so nothing but round-off drives the water. (With the density term on, the split stirs up
+/// like the default; without it, the standing wave blows up at a quarter step: VALIDATION.md.)
+#[test]
+fn hydrostatic_split_keeps_still_water_still() {
+    let set = ["modified.hydrostatic_split=true", "modified.density_invariance=0"];
+    let loaded = scene("still_water.ron", &set, None, Some(10.0));
+    let out = run_ok(&loaded, "energy_split_still");
+    let s = summary(&out);
+    let vmax = s["final"]["max_speed"].as_f64().unwrap();
+    let rise = s["energy"]["fluid_max_rise"].as_f64().unwrap();
+    assert!(vmax < 0.05, "max speed {vmax} m/s");
+    assert!(rise < 0.05, "energy rose by {rise} J/m");
+    let p = column(&out.join("pressure.csv"), "bottom");
+    let exact = 1000.0 * 9.81 * (1.0 - 0.03);
+    let last = *p.last().unwrap();
+    assert!((last - exact).abs() / exact < 0.02, "bottom pressure {last} vs {exact}");
 }

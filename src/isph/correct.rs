@@ -58,8 +58,9 @@ impl Solver {
         let us = &self.ws.u_star;
         let (vel, wacc, flag) = (&parts.vel, &parts.wall_acc, &parts.flag);
         let mut rhs = std::mem::take(&mut self.ws.rhs);
+        let mut dens = std::mem::take(&mut self.ws.density_source);
         let this = &*self;
-        rhs.par_iter_mut().enumerate().for_each(|(i, b)| {
+        rhs.par_iter_mut().zip(dens.par_iter_mut()).enumerate().for_each(|(i, (b, ds))| {
             let ui = us[i];
             let (mut div, mut rho_sum, mut wall, mut interior) = (0.0, 0.0, 0.0, false);
             for p in nl.of(i) {
@@ -71,18 +72,21 @@ impl Solver {
                 let uj = if j < nf { us[j] } else { vel[j] };
                 div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
                 if j >= nf {
-                    let acc = this.wall_offset_acc(wacc[j - nf]);
+                    let acc = this.solve_wall_offset_acc(wacc[j - nf]);
                     let aiw = -2.0 * v / rho0 * (p.r2() * p.fg) / (p.r2() + eta2);
                     // r_w − r_i = −r_iw.
                     wall -= aiw * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
                 }
             }
             *b = -div / dt + wall;
+            *ds = 0.0;
             if alpha != 0.0 && (interior || films) {
-                *b -= alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
+                *ds = -alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
+                *b += *ds;
             }
         });
         self.ws.rhs = rhs;
+        self.ws.density_source = dens;
     }
 
     /// Renormalised pressure gradient in difference form,
@@ -95,7 +99,9 @@ impl Solver {
         let rho0 = parts.rho0;
         let g = self.cfg.gravity;
         let gravity_after = self.cfg.modified.gravity_outside_ppe;
-        let gadd = if gravity_after { g } else { [0.0, 0.0] };
+        // Isolated particles fall freely; under the split the others' gravity is in P_h.
+        let g_isolated = if gravity_after { g } else { [0.0, 0.0] };
+        let gadd = if gravity_after && !self.split() { g } else { [0.0, 0.0] };
         let symmetric = self.cfg.modified.gradient == crate::scene::PressureGradient::Symmetric;
         let inv_m0 = self.gradient_scale();
         let this = &*self;
@@ -107,7 +113,7 @@ impl Solver {
             .enumerate()
             .map(|(i, (u, acc))| {
                 if flag[i] == SurfaceFlag::Isolated {
-                    *u = [us[i][0] + dt * gadd[0], us[i][1] + dt * gadd[1]];
+                    *u = [us[i][0] + dt * g_isolated[0], us[i][1] + dt * g_isolated[1]];
                 } else {
                     let mut s = [0.0, 0.0];
                     // Symmetric: P_i + P_j = 2 P_i + (P_j − P_i).
@@ -120,7 +126,7 @@ impl Solver {
                         let dp = if j < nf {
                             p[j] - p[i]
                         } else {
-                            let a = this.wall_offset_acc(wacc[j - nf]);
+                            let a = this.solve_wall_offset_acc(wacc[j - nf]);
                             -rho0 * (a[0] * q.rx + a[1] * q.ry)
                         };
                         let gw = q.grad();

@@ -16,6 +16,7 @@ pub mod energy;
 mod paper;
 mod predict;
 mod pressure;
+mod projection;
 mod sensor;
 mod step;
 mod surface;
@@ -212,6 +213,9 @@ pub(crate) struct Workspace {
     pub shift: Vec<[f64; 2]>,
     pub sums: energy::Sums,
     pub visc: viscous::ViscousWork,
+    /// The density term's share of the PPE source, per fluid particle.
+    pub density_source: Vec<f64>,
+    pub exact: projection::ExactWork,
 }
 
 /// The ISPH solver: configuration, neighbour list, the PPE matrix and solver, scratch.
@@ -283,6 +287,7 @@ impl Solver {
         ws.rho_star.resize(nf, self.cfg.rho0);
         ws.rhs.resize(nf, 0.0);
         ws.shift.resize(nf, [0.0; 2]);
+        ws.density_source.resize(nf, 0.0);
     }
 
     /// The ledger's state entries (KE, PE of fluid and bodies) for the current state, with

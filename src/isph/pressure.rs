@@ -20,6 +20,9 @@ impl Solver {
     /// through the fluid force it makes light bodies unstable (the explicit added-mass
     /// instability: a floating box of half the water's density blows up within 0.2 s), and
     /// the body's velocity already enters through the divergence source.
+    ///
+    /// This is the offset of the total pressure (for loads and sensors); the solve and the
+    /// correction use [`Solver::solve_wall_offset_acc`].
     pub(crate) fn wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
         let m = &self.cfg.modified;
         if self.cfg.scheme == Scheme::Paper || !m.wall_hydrostatic {
@@ -28,6 +31,76 @@ impl Solver {
         let g = if m.gravity_outside_ppe { self.cfg.gravity } else { [0.0, 0.0] };
         let a = if m.wall_body_acceleration { a_w } else { [0.0, 0.0] };
         [g[0] - a[0], g[1] - a[1]]
+    }
+
+    /// The wall offset of the pressure the PPE is solved for: [`Solver::wall_offset_acc`], less
+    /// g under the hydrostatic split (the hydrostatic part carries it exactly).
+    pub(crate) fn solve_wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
+        let a = self.wall_offset_acc(a_w);
+        if self.split() {
+            let g = self.cfg.gravity;
+            [a[0] - g[0], a[1] - g[1]]
+        } else {
+            a
+        }
+    }
+
+    /// Whether the PPE is solved for the dynamic pressure (`modified.hydrostatic_split`).
+    pub(crate) fn split(&self) -> bool {
+        let m = &self.cfg.modified;
+        self.cfg.scheme == Scheme::Modified && m.hydrostatic_split && m.gravity_outside_ppe && m.wall_hydrostatic
+    }
+
+    /// Under the hydrostatic split, turns the fluid's total pressure into the dynamic one,
+    /// p_d = P − P_h with P_h,i = ρ0 g·r_i (its reference point is the origin: a constant
+    /// changes neither the PPE's Laplacian nor the difference-form gradient), or back.
+    /// Isolated particles keep P = 0.
+    pub(crate) fn exchange_hydrostatic(&self, parts: &mut Particles, to_dynamic: bool) {
+        if !self.split() {
+            return;
+        }
+        let nf = parts.nf;
+        let (g, rho0) = (self.cfg.gravity, parts.rho0);
+        let (pos, flag) = (&parts.pos, &parts.flag);
+        parts.p[..nf].par_iter_mut().enumerate().for_each(|(i, p)| {
+            let ph = rho0 * (g[0] * pos[i][0] + g[1] * pos[i][1]);
+            *p = match (flag[i], to_dynamic) {
+                (SurfaceFlag::Isolated, true) => -ph,
+                (SurfaceFlag::Isolated, false) => 0.0,
+                (_, true) => *p - ph,
+                (_, false) => *p + ph,
+            };
+        });
+    }
+
+    /// Raises the solved pressure of interior particles to `modified.pressure_floor` (gauge,
+    /// Pa) where it fell below, in a fluid with a free surface; a domain with no surface
+    /// particle, or periodic both ways, whose pressure is defined up to a constant, is left
+    /// alone. (Raising only particles within 2h of the surface made the corner of a still
+    /// tank with a lattice gap at its wall climb at 0.15 m/s.) The void beyond a free surface is air at
+    /// P = 0: water next to it cannot pull on it, and the tension the discrete projection
+    /// produces there (where a wall fills the kernel of a particle at the surface–wall corner,
+    /// so that it is not flagged as surface) sucks particles along the wall, a runaway that
+    /// fed the standing wave +72 J/m in 3 s at dt = 1e-3 s (VALIDATION.md, "Energy").
+    /// Works on the total pressure whether or not the split is on.
+    pub(crate) fn apply_pressure_floor(&mut self, parts: &mut Particles) {
+        let Some(floor) = self.cfg.modified.pressure_floor else { return };
+        // A doubly periodic box has no free surface, only ∇·r's flags at stagnation points.
+        let closed = self.cfg.periodic_x.is_some() && self.cfg.periodic_y.is_some();
+        if self.cfg.scheme != Scheme::Modified || closed || parts.count_flag(SurfaceFlag::Surface) == 0 {
+            return;
+        }
+        let nf = parts.nf;
+        let split = self.split();
+        let (g, rho0) = (self.cfg.gravity, parts.rho0);
+        let (pos, flag) = (&parts.pos, &parts.flag);
+        parts.p[..nf].par_iter_mut().enumerate().for_each(|(i, p)| {
+            if flag[i] != SurfaceFlag::Interior {
+                return;
+            }
+            let ph = if split { rho0 * (g[0] * pos[i][0] + g[1] * pos[i][1]) } else { 0.0 };
+            *p = (*p + ph).max(floor) - ph;
+        });
     }
 
     /// Dirichlet values of the surface particles. A surface particle stands dx/2 inside the
@@ -221,11 +294,12 @@ impl Solver {
         };
         ws.reordered = false;
         let (unknown, x, flag) = (&ws.unknown, &ws.x, &parts.flag);
-        // Dirichlet particles keep the surface value set before assembly; the pinned one is 0.
+        // Dirichlet particles keep the surface value set before assembly.
         parts.p.par_iter_mut().enumerate().for_each(|(i, p)| {
             if unknown[i] != u32::MAX {
                 *p = x[unknown[i] as usize];
-            } else if flag[i] != SurfaceFlag::Surface {
+            } else if flag[i] == SurfaceFlag::Interior {
+                // The pinned particle; Dirichlet and isolated ones keep what was set.
                 *p = 0.0;
             }
         });

@@ -223,6 +223,7 @@ impl Solver {
         timed(&mut times.surface, || {
             self.detect_surface(parts, None);
             self.surface_pressure(parts);
+            self.exchange_hydrostatic(parts, true);
         });
         rep.unknowns = timed(&mut times.pressure_assemble, || {
             self.ppe_source_modified(parts, dt);
@@ -230,7 +231,23 @@ impl Solver {
         });
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
-        self.last_acc_max = timed(&mut times.correct, || self.correct_modified(parts, dt));
+        if self.exact_projection_on() {
+            let exact = timed(&mut times.pressure_solve, || {
+                let dens = std::mem::take(&mut self.ws.density_source);
+                self.exact_extra(parts, &dens, dt);
+                self.ws.density_source = dens;
+                self.solve_exact(parts, dt)
+            })
+            .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+            rep.ppe.iterations += exact.iterations;
+            rep.ppe.relative_residual = exact.relative_residual;
+        }
+        self.apply_pressure_floor(parts);
+        self.last_acc_max = timed(&mut times.correct, || {
+            let a = self.correct_modified(parts, dt);
+            self.exchange_hydrostatic(parts, false);
+            a
+        });
         if self.cfg.implicit_viscosity {
             // The ledger books the correction up to here and the implicit viscous step apart.
             let nf = parts.nf;

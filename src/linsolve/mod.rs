@@ -191,6 +191,12 @@ impl PressureSolver {
         self.last
     }
 
+    /// One V-cycle of the hierarchy of the last AMG solve, z ≈ A⁻¹ r, `a` being the matrix
+    /// of that solve: a preconditioner for an operator spectrally close to it.
+    pub fn amg_vcycle(&mut self, a: &CsrMatrix, r: &[f64], z: &mut [f64]) {
+        self.amg.vcycle(a, r, z);
+    }
+
     /// The AMG hierarchy built by the last AMG solve (for diagnostics).
     pub fn amg(&self) -> &AmgHierarchy {
         &self.amg

@@ -299,6 +299,17 @@ pub enum Advection {
     Symplectic,
 }
 
+/// Which pressure the projection takes.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Projection {
+    /// From Shao & Lo's compact Laplacian (an approximate projection).
+    Approximate,
+    /// The pressure whose gradient removes the most kinetic energy (normal equations GᵀG,
+    /// Cummins & Rudman 1999): the pressure step does no positive work. Needs the
+    /// hydrostatic split.
+    Exact,
+}
+
 /// Options of the modified scheme; each deviation from the paper can be switched alone.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -359,6 +370,20 @@ pub struct ModifiedOptions {
     pub no_slip: bool,
     pub gradient: PressureGradient,
     pub advection: Advection,
+    /// Solve for the dynamic pressure p_d = P − ρ g·r instead of the total pressure P. The
+    /// hydrostatic part's gradient is ρg exactly, so gravity and it cancel analytically, the
+    /// walls become homogeneous Neumann (∂p_d/∂n = −ρ a_w·n) and the surface Dirichlet value
+    /// carries the elevation (p_d = P_s − ρ g·r_s). The discrete Laplacian's and gradient's
+    /// errors then act on the small dynamic part only: a tank at rest has p_d ≡ 0 and stays
+    /// at rest. Needs `gravity_outside_ppe`, `wall_hydrostatic` and the renormalised gradient.
+    pub hydrostatic_split: bool,
+    pub projection: Projection,
+    /// Relative residual at which the exact projection's CG stops: the divergence it leaves,
+    /// as a fraction of u*'s (the approximate projection leaves 0.84–0.96 of it).
+    pub projection_tol: f64,
+    /// Lowest gauge pressure (Pa) the solved pressure may take where the fluid has a free
+    /// surface (None: no floor). See `isph::pressure::apply_pressure_floor`.
+    pub pressure_floor: Option<f64>,
 }
 
 impl Default for ModifiedOptions {
@@ -383,6 +408,10 @@ impl Default for ModifiedOptions {
             no_slip: true,
             gradient: PressureGradient::Renormalised,
             advection: Advection::Trapezoid,
+            hydrostatic_split: false,
+            projection: Projection::Approximate,
+            projection_tol: 1e-3,
+            pressure_floor: Some(0.0),
         }
     }
 }

@@ -123,6 +123,28 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     non_negative!("modified.shifting", s.modified.shifting);
     non_negative!("modified.shift_cap", s.modified.shift_cap);
     non_negative!("paper.dt", s.paper.dt);
+    let m = &s.modified;
+    if m.projection_tol.is_finite() && !(m.projection_tol > 0.0 && m.projection_tol < 1.0) {
+        bad("modified.projection_tol", format!("must lie in (0, 1) (got {})", m.projection_tol));
+    }
+    if m.projection == crate::scene::Projection::Exact
+        && !m.hydrostatic_split
+        && m.gradient != crate::scene::PressureGradient::Symmetric
+    {
+        bad("modified.projection", "Exact needs hydrostatic_split: true or gradient: Symmetric".into());
+    }
+    if m.hydrostatic_split {
+        if m.gradient != crate::scene::PressureGradient::Renormalised {
+            bad(
+                "modified.hydrostatic_split",
+                "needs gradient: Renormalised (the sum-form gradient of a nonzero surface pressure is not consistent)"
+                    .into(),
+            );
+        }
+        if !(m.gravity_outside_ppe && m.wall_hydrostatic) {
+            bad("modified.hydrostatic_split", "needs gravity_outside_ppe and wall_hydrostatic".into());
+        }
+    }
     if s.solver.amg.reuse_steps == 0 {
         bad("solver.amg.reuse_steps", "must be at least 1".into());
     }
