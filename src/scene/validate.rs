@@ -133,6 +133,10 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     {
         bad("modified.projection", "Exact needs hydrostatic_split: true or gradient: Symmetric".into());
     }
+    if m.projection == crate::scene::Projection::Exact && m.wall_body_acceleration {
+        // Its gradient has no wall term for a body's acceleration (see `isph::projection`).
+        bad("modified.projection", "Exact does not take wall_body_acceleration: true".into());
+    }
     if m.hydrostatic_split {
         if m.gradient != crate::scene::PressureGradient::Renormalised {
             bad(
