@@ -116,3 +116,73 @@ fn half_density_body_floats_at_half_height() {
     assert!((mean - 0.1).abs() < 0.005, "mean draft {mean}");
     assert!(drafts.iter().all(|d| (d - 0.1).abs() < 0.005), "draft left ±5 %");
 }
+
+/// A box of a fifth of the water's density, whose added mass is several times its own mass,
+/// floats still at its draft (0.04 m) with the implicit coupling (the default): every sample
+/// within 2.5 %. The same box with the explicit coupling and the lagged body acceleration in the
+/// wall condition (the explicit added-mass instability) leaves its draft by more than half of
+/// it, which shows what the test guards against.
+#[test]
+fn light_box_floats_still_with_the_implicit_coupling() {
+    let text = "Scene(name: \"light\", dx: 0.02, end_time: 1.5,
+        regions: [Rectangle(min: (0.0, 0.0), max: (2.0, 1.0))],
+        solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.6), (0.0, 0.0), (2.0, 0.0), (2.0, 1.6)]))],
+        block: Some((name: \"box\", points: [(0.9, 0.96), (1.1, 0.96), (1.1, 1.16), (0.9, 1.16)], density: Some(200.0))),
+        output: (probe_interval: 0.02, gauges: [(name: \"left\", x: 0.86), (name: \"right\", x: 1.14)]))";
+    let drafts = |out: &std::path::Path| {
+        let (b, g) = (out.join("bodies.csv"), out.join("gauges.csv"));
+        let (y, left, right) = (column(&b, "y"), column(&g, "left"), column(&g, "right"));
+        let n = y.len().min(left.len());
+        (0..n).map(|k| 1.0 + 0.5 * (left[k] + right[k]) - (y[k] - 0.1)).collect::<Vec<f64>>()
+    };
+    let out = run_ok(&scene_text("light_implicit", text), "light_implicit");
+    let d = drafts(&out);
+    let worst = d.iter().map(|v| (v - 0.04).abs() / 0.04).fold(0.0, f64::max);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    eprintln!("light box, implicit: largest draft error {:.2} %", 100.0 * worst);
+    assert!(worst < 0.025, "draft left by {:.1} %", 100.0 * worst);
+    assert!(summary.contains("\"scheme\": \"Implicit\""), "the coupling was not implicit");
+    let explicit = scene_text(
+        "light_explicit",
+        &text.replace(
+            "end_time: 1.5,",
+            "end_time: 1.5, coupling: (scheme: Explicit), modified: (wall_body_acceleration: true),",
+        ),
+    );
+    let out = run_ok(&explicit, "light_explicit");
+    let worst = drafts(&out).iter().map(|v| (v - 0.04).abs() / 0.04).fold(0.0, f64::max);
+    eprintln!("light box, explicit with the lagged acceleration: largest draft error {:.0} %", 100.0 * worst);
+    assert!(worst > 0.5, "the explicit feedback stayed stable ({:.1} %)", 100.0 * worst);
+}
+
+/// The implicit coupling's added mass (`summary.json`, `coupling.added_mass`) of a square of
+/// side 2a = 0.2 m, free to rotate, in the middle of a 3 m × 2 m tank, against potential flow's
+/// 4.754 ρ a² for a square in unbounded fluid (Newman 1977, Marine Hydrodynamics, table 4.2):
+/// within 15 % at dx = 0.02 and closer at dx = 0.01, along x and y alike; the rotational one
+/// (0.725 ρ a⁴ unbounded) falls towards it too.
+#[test]
+fn added_mass_of_a_submerged_square_approaches_potential_flow() {
+    let text = "Scene(name: \"added_mass\", dx: 0.02, end_time: 0.02,
+        regions: [Rectangle(min: (0.0, 0.0), max: (3.0, 2.0))],
+        solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 2.6), (0.0, 0.0), (3.0, 0.0), (3.0, 2.6)]))],
+        block: Some((name: \"box\", points: [(1.4, 0.9), (1.6, 0.9), (1.6, 1.1), (1.4, 1.1)], density: Some(1000.0),
+                     lock_rotation: false)),
+        output: (probe_interval: 0.01))";
+    let exact = 4.754 * 1000.0 * 0.1 * 0.1;
+    let exact_rot = 0.725 * 1000.0 * 1e-4;
+    let mut err = vec![];
+    for dx in [0.02, 0.01] {
+        let name = format!("added_mass_{dx}");
+        let loaded = scene_text(&name, &text.replace("dx: 0.02,", &format!("dx: {dx},")));
+        let out = run_ok(&loaded, &name);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let m: Vec<f64> = s["coupling"]["added_mass"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        eprintln!("dx = {dx}: added mass x {:.2}, y {:.2} kg/m (exact unbounded {exact:.2}); rotation {:.4} kg·m²/m ({exact_rot:.4})", m[0], m[1], m[2]);
+        assert!((m[0] - m[1]).abs() / m[0] < 0.02, "x and y differ: {m:?}");
+        err.push(((m[0] - exact) / exact, (m[2] - exact_rot) / exact_rot));
+    }
+    assert!(err[0].0.abs() < 0.15, "dx = 0.02: {:.1} % off", 100.0 * err[0].0);
+    assert!(err[1].0.abs() < err[0].0.abs(), "no convergence: {err:?}");
+    assert!(err[1].1.abs() < err[0].1.abs(), "rotation: no convergence: {err:?}");
+}

@@ -266,6 +266,8 @@ pub struct Bodies {
 }
 
 mod geometry;
+mod implicit;
+pub use implicit::ImplicitStep;
 mod snapshot;
 #[cfg(test)]
 mod tests;

@@ -10,6 +10,7 @@
 //! places boundary particles before a step and receives the fluid forces after the pressure
 //! correction.
 
+mod added_mass;
 mod advect;
 mod correct;
 pub mod energy;
@@ -69,6 +70,31 @@ pub trait Coupling {
     }
     /// Hands the fluid loads over and advances the bodies from t to t + dt.
     fn transmit_forces(&mut self, t: f64, dt: f64, loads: &[BodyLoad]) -> Result<(), String>;
+    /// Body k's acceleration over the last step, (A_x, A_y, α).
+    fn acceleration(&self, _k: usize) -> [f64; 3] {
+        [0.0; 3]
+    }
+    /// Whether body k's rotation is locked.
+    fn rotation_locked(&self, _k: usize) -> bool {
+        true
+    }
+    /// Advances the bodies from t to t + dt with the load F₁ + K (a − a_prev), the step's
+    /// accelerations a solved with it (`bodies::Bodies::step_implicit`; `k` is 3n × 3n,
+    /// row-major). Returns the Rapier steps tried and whether a converged. Without a body
+    /// engine, the explicit step.
+    #[allow(clippy::too_many_arguments)]
+    fn step_implicit(
+        &mut self,
+        t: f64,
+        dt: f64,
+        f1: &[BodyLoad],
+        _k: &[f64],
+        _a_prev: &[[f64; 3]],
+        _tol: f64,
+        _max_iter: usize,
+    ) -> Result<(usize, bool), String> {
+        self.transmit_forces(t, dt, f1).map(|_| (1, true))
+    }
 }
 
 /// A coupling with no moving bodies.
@@ -138,6 +164,7 @@ pub struct SolverConfig {
     pub modified: ModifiedOptions,
     pub paper: PaperOptions,
     pub time: TimeOptions,
+    pub coupling: crate::scene::CouplingOptions,
     pub solve: SolveParams,
     pub periodic_x: Option<Periodic>,
     pub periodic_y: Option<Periodic>,
@@ -205,6 +232,8 @@ pub(crate) struct Workspace {
     pub scratch1: Vec<f64>,
     pub scratch_flags: Vec<crate::particles::SurfaceFlag>,
     pub loads: Vec<BodyLoad>,
+    /// The implicit coupling's response fields and matrix.
+    pub added: added_mass::AddedMass,
     /// Per body, (V, ω) before the bodies' step, for the work the fluid does on them.
     pub twist0: Vec<([f64; 2], f64)>,
     /// uⁿ⁺¹ before the implicit viscous step, for the energy ledger.

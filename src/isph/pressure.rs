@@ -16,10 +16,11 @@ use rayon::prelude::*;
 impl Solver {
     /// Acceleration the walls' hydrostatic offset carries: g − a_w where gravity is handled
     /// outside the PPE, −a_w where it is in u*; zero when the option is off. a_w is the
-    /// body's acceleration over the previous step and is left out by default: fed back
-    /// through the fluid force it makes light bodies unstable (the explicit added-mass
-    /// instability: a floating box of half the water's density blows up within 0.2 s), and
-    /// the body's velocity already enters through the divergence source.
+    /// body's acceleration: with the implicit coupling (the default) the solve takes last
+    /// step's and `added_mass` then brings pressure and walls to this step's solved one.
+    /// With the explicit coupling it is left out unless `modified.wall_body_acceleration`
+    /// asks for the lagged one: fed back explicitly it makes light bodies unstable (a
+    /// floating box of half the water's density blows up within 0.2 s).
     ///
     /// This is the offset of the total pressure (for loads and sensors); the solve and the
     /// correction use [`Solver::solve_wall_offset_acc`].
@@ -29,7 +30,7 @@ impl Solver {
             return [0.0, 0.0];
         }
         let g = if m.gravity_outside_ppe { self.cfg.gravity } else { [0.0, 0.0] };
-        let a = if m.wall_body_acceleration { a_w } else { [0.0, 0.0] };
+        let a = if m.wall_body_acceleration || self.implicit_coupling() { a_w } else { [0.0, 0.0] };
         [g[0] - a[0], g[1] - a[1]]
     }
 

@@ -21,6 +21,15 @@ pub struct StepReport {
     pub max_speed: f64,
     /// Warnings of the paper's scheme (singular PPE, unconverged relaxation).
     pub diagnostic: Option<String>,
+    /// Rapier steps the implicit coupling tried (0: explicit coupling or no body).
+    pub body_iterations: usize,
+    /// Whether the implicit coupling's acceleration converged.
+    pub body_converged: bool,
+    /// CG iterations of this step's added-mass solves (0 where none was due).
+    pub added_mass_iterations: usize,
+    /// The first body's added mass, −diag(K): kg/m along x and y, kg·m²/m in rotation (0 where
+    /// not solved).
+    pub added_mass: [f64; 3],
 }
 
 impl Solver {
@@ -107,21 +116,40 @@ impl Solver {
         let mut ledger = energy::EnergyStep::default();
         let e_start = self.ws.sums.energy(m, g, &self.ws.vel0, &self.ws.pos0);
         ledger.w.reproject = (e_start[0] + e_start[1]) - (e_before[0] + e_before[1]);
-        match self.cfg.scheme {
-            Scheme::Modified => self.stages_modified(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
-            Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
-        }
-        self.book_velocity_stages(parts, dt, &mut ledger);
-        // Forces use this step's pressure and the bodies' pre-step velocities; the bodies
-        // then move over the same dt the fluid does.
         let centres: Vec<[f64; 2]> = (0..bodies.bodies()).map(|k| bodies.centre(k)).collect();
         self.ws.twist0.clear();
         self.ws.twist0.extend((0..bodies.bodies()).map(|k| (bodies.velocity(k), bodies.angular_velocity(k))));
-        timed(&mut times.bodies, || {
-            self.body_loads(parts, &centres);
-            bodies.transmit_forces(t, dt, &self.ws.loads)
-        })
-        .map_err(|what| StepError::Bodies { t, what })?;
+        let implicit = self.implicit_coupling() && bodies.bodies() > 0;
+        match self.cfg.scheme {
+            Scheme::Modified => {
+                self.stages_modified_pressure(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?;
+                if implicit {
+                    // The bodies move here, between the solve and the correction, so that the
+                    // correction and the walls see the step's solved acceleration.
+                    let rebuilt = rep.ppe.rebuilt;
+                    let (its, ok) =
+                        timed(&mut times.bodies, || self.couple_implicit(parts, bodies, t, dt, &centres, rebuilt))
+                            .map_err(|what| StepError::Bodies { t, what })?;
+                    rep.body_iterations = its;
+                    rep.body_converged = ok;
+                    rep.added_mass_iterations = self.ws.added.iterations;
+                    let (k, n3) = (&self.ws.added.k, 3 * bodies.bodies());
+                    rep.added_mass = [-k[0], -k[n3 + 1], -k[2 * n3 + 2]];
+                }
+                self.stages_modified_correct(parts, dt, &mut times).map_err(|e| e.at(t))?;
+            }
+            Scheme::Paper => self.stages_paper(parts, dt, &mut rep, &mut times).map_err(|e| e.at(t))?,
+        }
+        self.book_velocity_stages(parts, dt, &mut ledger);
+        if !implicit {
+            // Forces use this step's pressure and the bodies' pre-step velocities; the bodies
+            // then move over the same dt the fluid does.
+            timed(&mut times.bodies, || {
+                self.body_loads(parts, &centres);
+                bodies.transmit_forces(t, dt, &self.ws.loads)
+            })
+            .map_err(|what| StepError::Bodies { t, what })?;
+        }
         let shifting = self.cfg.scheme == Scheme::Modified;
         timed(&mut times.advect, || self.advect(parts, dt, shifting));
         self.book_positions_and_bodies(parts, bodies, dt, e_start, &mut ledger);
@@ -200,6 +228,7 @@ impl Solver {
         let ws = &mut self.ws;
         parts.permute_fluid(&ws.perm, &mut ws.scratch2, &mut ws.scratch1, &mut ws.scratch_flags);
         ws.reordered = true;
+        ws.added.stale = true;
     }
 
     fn build_neighbours(&mut self, parts: &Particles) {
@@ -207,7 +236,37 @@ impl Solver {
         self.nl.build(&parts.pos, parts.nf, &k, px, py);
     }
 
-    fn stages_modified(
+    /// The implicit coupling's stage: the added mass where due, the loads of the solved
+    /// pressure, the bodies' step with their accelerations solved, and the pressure and walls
+    /// brought to them (`added_mass`). Returns the Rapier steps tried and whether they
+    /// converged.
+    fn couple_implicit(
+        &mut self,
+        parts: &mut Particles,
+        bodies: &mut dyn Coupling,
+        t: f64,
+        dt: f64,
+        centres: &[[f64; 2]],
+        rebuilt: bool,
+    ) -> Result<(usize, bool), String> {
+        self.refresh_added_mass(parts, bodies, centres, rebuilt)?;
+        self.body_loads(parts, centres);
+        let nb = bodies.bodies();
+        let am = &mut self.ws.added;
+        am.a_prev.clear();
+        am.a_prev.extend((0..nb).map(|k| bodies.acceleration(k)));
+        let c = &self.cfg.coupling;
+        let out = bodies.step_implicit(t, dt, &self.ws.loads, &am.k, &am.a_prev, c.tol, c.max_iter)?;
+        let am = &mut self.ws.added;
+        am.a_new.clear();
+        am.a_new.extend((0..nb).map(|k| bodies.acceleration(k)));
+        self.apply_added_mass(parts, centres);
+        Ok(out)
+    }
+
+    /// The modified scheme up to the solved pressure: prediction, surface, PPE (and the exact
+    /// projection).
+    fn stages_modified_pressure(
         &mut self,
         parts: &mut Particles,
         dt: f64,
@@ -242,6 +301,17 @@ impl Solver {
             rep.ppe.iterations += exact.iterations;
             rep.ppe.relative_residual = exact.relative_residual;
         }
+        Ok(())
+    }
+
+    /// The modified scheme from the solved pressure on: the floor, the correction (and the
+    /// implicit viscous step).
+    fn stages_modified_correct(
+        &mut self,
+        parts: &mut Particles,
+        dt: f64,
+        times: &mut super::StageTimes,
+    ) -> Result<(), StepError> {
         self.apply_pressure_floor(parts);
         self.last_acc_max = timed(&mut times.correct, || {
             let a = self.correct_modified(parts, dt);

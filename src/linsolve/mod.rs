@@ -181,6 +181,15 @@ impl Precond for AmgPrecond<'_> {
     }
 }
 
+/// What a solve does with the preconditioner of the last one.
+#[derive(Clone, Copy)]
+enum Reuse<'a> {
+    /// Retarget the AMG hierarchy at the new matrix (`Some(old)`) or rebuild it (`None`).
+    Retarget(Option<&'a [u32]>),
+    /// Same matrix: use it as it is.
+    Same,
+}
+
 impl PressureSolver {
     pub fn new() -> Self {
         Self::default()
@@ -232,6 +241,28 @@ impl PressureSolver {
         self.solve_in_pool(a, b, x, p, old)
     }
 
+    /// Solves another system with the matrix of the last solve, keeping its preconditioner
+    /// as it is (neither rebuilt nor retargeted): a second right-hand side for the same A.
+    /// `last_info` keeps the last [`solve_reusing`](Self::solve_reusing)'s figures, which
+    /// decide when the hierarchy is rebuilt.
+    pub fn solve_same(
+        &mut self,
+        a: &CsrMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        p: &SolveParams,
+    ) -> Result<SolveInfo, SolveError> {
+        let keep = self.last;
+        let out = if rayon::current_thread_index().is_none() && ops::par_nnz(a.nnz()) {
+            rayon::scope(|_| self.solve_with(a, b, x, p, Reuse::Same))
+        } else {
+            self.solve_with(a, b, x, p, Reuse::Same)
+        };
+        let info = self.last;
+        self.last = keep;
+        out.map(|_| info)
+    }
+
     fn solve_in_pool(
         &mut self,
         a: &CsrMatrix,
@@ -239,6 +270,17 @@ impl PressureSolver {
         x: &mut [f64],
         p: &SolveParams,
         old: Option<&[u32]>,
+    ) -> Result<SolveInfo, SolveError> {
+        self.solve_with(a, b, x, p, Reuse::Retarget(old))
+    }
+
+    fn solve_with(
+        &mut self,
+        a: &CsrMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        p: &SolveParams,
+        reuse: Reuse,
     ) -> Result<SolveInfo, SolveError> {
         let n = a.nrows;
         if !a.is_well_formed() || b.len() != n || x.len() != n {
@@ -259,12 +301,13 @@ impl PressureSolver {
             return Ok(self.last);
         }
         let t0 = Instant::now();
-        let rebuilt = match p.preconditioner {
-            Preconditioner::Jacobi => {
+        let rebuilt = match (p.preconditioner, reuse) {
+            (_, Reuse::Same) => false,
+            (Preconditioner::Jacobi, _) => {
                 cg::inverse_diagonal(a, &mut self.inv_diag);
                 true
             }
-            Preconditioner::Amg => {
+            (Preconditioner::Amg, Reuse::Retarget(old)) => {
                 let kept = old.is_some_and(|o| self.amg.retarget(a, o));
                 if !kept {
                     self.amg.setup(a, &p.amg);

@@ -58,6 +58,26 @@ pub struct ViscosityRange {
     pub implicit_iterations_mean: f64,
 }
 
+/// How the implicit fluid–body coupling went (all zero with the explicit one).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CouplingStats {
+    /// "Implicit" where the step solved the bodies' added mass, else "Explicit".
+    pub scheme: String,
+    /// Rapier steps tried per fluid step: mean and largest.
+    pub iterations_mean: f64,
+    pub iterations_max: usize,
+    /// Steps whose acceleration did not converge within `coupling.max_iter`.
+    pub unconverged_steps: usize,
+    /// Solves of the pressure's response to the bodies' accelerations, and their CG
+    /// iterations summed over the run.
+    pub added_mass_solves: usize,
+    pub added_mass_iterations: usize,
+    /// The block's added mass at the last step, −diag(K) (`isph::added_mass`): kg/m along x
+    /// and y, kg·m²/m in rotation (0 where not solved).
+    pub added_mass: [f64; 3],
+}
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Summary {
@@ -79,6 +99,7 @@ pub struct Summary {
     pub dt_max_s: f64,
     pub dt_limits: BTreeMap<String, usize>,
     pub ppe: PpeStats,
+    pub coupling: CouplingStats,
     /// Seconds spent in each stage of the step.
     pub stages: StageTimes,
     /// "ok", "failed" or "interrupted".

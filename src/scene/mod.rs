@@ -51,6 +51,8 @@ pub struct Scene {
     pub paper: PaperOptions,
     pub solver: SolveParams,
     pub time: TimeOptions,
+    /// How the fluid and the moving block exchange loads and motion each step.
+    pub coupling: CouplingOptions,
     pub output: OutputOptions,
     /// Layers of boundary particles; default: enough to fill the kernel support.
     pub wall_layers: Option<usize>,
@@ -80,6 +82,7 @@ impl Default for Scene {
             paper: PaperOptions::default(),
             solver: SolveParams::default(),
             time: TimeOptions::default(),
+            coupling: CouplingOptions::default(),
             output: OutputOptions::default(),
             wall_layers: None,
         }
@@ -487,6 +490,40 @@ impl Default for TimeOptions {
             body_substeps: 4,
             max_speed: 100.0,
         }
+    }
+}
+
+/// How the body's motion enters the fluid's pressure and the fluid's load the body.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum CouplingScheme {
+    /// The load from this step's pressure (walls without the body's acceleration) drives
+    /// the body's step: first order in dt, and the block's slide moves with dt.
+    Explicit,
+    /// The body's acceleration over the step enters the walls' Neumann condition, and the
+    /// added mass is solved with the body: the step's acceleration a satisfies
+    /// M a = F_ext + F(a), F(a) = F(a_prev) + K (a − a_prev), K the pressure load's response
+    /// to the body's acceleration (`isph::added_mass`). Stable for light bodies too.
+    Implicit,
+}
+
+/// Fluid–body coupling (`isph::added_mass`, `bodies::Bodies::step_implicit`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CouplingOptions {
+    pub scheme: CouplingScheme,
+    /// The body's acceleration is converged when the Rapier step's answer changes it by less
+    /// than tol·(|g| + |a|).
+    pub tol: f64,
+    /// Rapier steps tried at most per fluid step.
+    pub max_iter: usize,
+    /// Relative residual of the solves of the pressure's response to the body's acceleration:
+    /// it sets K and the small correction K (a − a_prev), which need no more.
+    pub response_tol: f64,
+}
+
+impl Default for CouplingOptions {
+    fn default() -> Self {
+        CouplingOptions { scheme: CouplingScheme::Implicit, tol: 1.0e-7, max_iter: 30, response_tol: 1.0e-3 }
     }
 }
 

@@ -155,6 +155,11 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     if s.solver.amg.reuse_growth.is_finite() && s.solver.amg.reuse_growth < 1.0 {
         bad("solver.amg.reuse_growth", format!("must be a factor ≥ 1 (got {})", s.solver.amg.reuse_growth));
     }
+    positive!("coupling.tol", s.coupling.tol);
+    positive!("coupling.response_tol", s.coupling.response_tol);
+    if s.coupling.max_iter == 0 {
+        bad("coupling.max_iter", "must be at least 1".into());
+    }
     if s.time.body_substeps == 0 {
         bad("time.body_substeps", "must be at least 1".into());
     }

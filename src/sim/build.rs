@@ -55,6 +55,7 @@ pub fn solver_config(s: &Scene) -> SolverConfig {
         modified: s.modified.clone(),
         paper: s.paper.clone(),
         time: s.time.clone(),
+        coupling: s.coupling.clone(),
         solve: s.solver.clone(),
         periodic_x: s.periodic_x.map(|(lo, hi)| Periodic { lo, hi }),
         periodic_y: s.periodic_y.map(|(lo, hi)| Periodic { lo, hi }),

@@ -106,6 +106,36 @@ impl Coupling for RapierCoupling {
         Ok(())
     }
 
+    fn acceleration(&self, k: usize) -> [f64; 3] {
+        let s = self.bodies.state(k);
+        [s.acc[0], s.acc[1], s.alpha]
+    }
+
+    fn rotation_locked(&self, k: usize) -> bool {
+        self.bodies.rotation_locked(k)
+    }
+
+    fn step_implicit(
+        &mut self,
+        t: f64,
+        dt: f64,
+        f1: &[BodyLoad],
+        k: &[f64],
+        a_prev: &[[f64; 3]],
+        tol: f64,
+        max_iter: usize,
+    ) -> Result<(usize, bool), String> {
+        for (o, l) in self.loads.iter_mut().zip(f1) {
+            *o = FluidLoad { pressure: l.pressure, viscous: l.viscous, torque: l.torque };
+        }
+        let r = self
+            .bodies
+            .step_implicit(t, dt, self.substeps, &self.loads, k, a_prev, tol, max_iter)
+            .map_err(|e| e.to_string())?;
+        self.place_shape();
+        Ok((r.iterations, r.converged))
+    }
+
     fn geometry(&self, _: usize) -> &SolidGeometry {
         &self.shape
     }

@@ -385,6 +385,19 @@ impl Summary {
         if !rep.ppe.converged {
             p.unconverged_steps += 1;
         }
+        if rep.body_iterations > 0 {
+            let c = &mut self.coupling;
+            c.scheme = "Implicit".into();
+            let k = c.iterations_mean * n + rep.body_iterations as f64;
+            c.iterations_mean = k / m;
+            c.iterations_max = c.iterations_max.max(rep.body_iterations);
+            c.unconverged_steps += (!rep.body_converged) as usize;
+            c.added_mass_solves += (rep.added_mass_iterations > 0) as usize;
+            c.added_mass_iterations += rep.added_mass_iterations;
+            c.added_mass = rep.added_mass;
+        } else if self.coupling.scheme.is_empty() {
+            self.coupling.scheme = "Explicit".into();
+        }
         self.dt_min_s = if n == 0.0 { rep.dt } else { self.dt_min_s.min(rep.dt) };
         self.dt_max_s = self.dt_max_s.max(rep.dt);
         *self.dt_limits.entry(rep.dt_limit.to_string()).or_default() += 1;
