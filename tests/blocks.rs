@@ -96,6 +96,15 @@ fn heinrich_coarse_submarine_and_aerial() {
     }
 }
 
+/// The draft of a box 0.2 m tall in a tank filled to 1 m, per sample: the water level beside
+/// it (gauges `left` and `right`) less its bottom (centre y − 0.1).
+fn box_drafts(out: &std::path::Path) -> Vec<f64> {
+    let (b, g) = (out.join("bodies.csv"), out.join("gauges.csv"));
+    let (y, left, right) = (column(&b, "y"), column(&g, "left"), column(&g, "right"));
+    let n = y.len().min(left.len());
+    (0..n).map(|k| 1.0 + 0.5 * (left[k] + right[k]) - (y[k] - 0.1)).collect()
+}
+
 /// A free body of half the water's density floats with half its height submerged: started at
 /// that draft it stays there (mean and every sample within 5 %), measured against the water
 /// level next to it.
@@ -107,10 +116,8 @@ fn half_density_body_floats_at_half_height() {
         block: Some((name: \"box\", points: [(0.9, 0.9), (1.1, 0.9), (1.1, 1.1), (0.9, 1.1)], density: Some(500.0))),
         output: (probe_interval: 0.02, gauges: [(name: \"left\", x: 0.86), (name: \"right\", x: 1.14)]))";
     let out = run_ok(&scene_text("floating", text), "floating");
-    let (b, g) = (out.join("bodies.csv"), out.join("gauges.csv"));
-    let (y, left, right) = (column(&b, "y"), column(&g, "left"), column(&g, "right"));
-    let n = y.len().min(left.len());
-    let drafts: Vec<f64> = (0..n).map(|k| 1.0 + 0.5 * (left[k] + right[k]) - (y[k] - 0.1)).collect();
+    let drafts = box_drafts(&out);
+    let n = drafts.len();
     let mean = drafts.iter().sum::<f64>() / n as f64;
     eprintln!("floating box: mean draft {mean:.4} m (expected 0.1)");
     assert!((mean - 0.1).abs() < 0.005, "mean draft {mean}");
@@ -118,25 +125,19 @@ fn half_density_body_floats_at_half_height() {
 }
 
 /// A box of a fifth of the water's density, whose added mass is several times its own mass,
-/// floats still at its draft (0.04 m) with the implicit coupling (the default): every sample
+/// floats still at its draft (0.04 m) with the implicit coupling: every sample
 /// within 2.5 %. The same box with the explicit coupling and the lagged body acceleration in the
 /// wall condition (the explicit added-mass instability) leaves its draft by more than half of
 /// it, which shows what the test guards against.
 #[test]
 fn light_box_floats_still_with_the_implicit_coupling() {
-    let text = "Scene(name: \"light\", dx: 0.02, end_time: 1.5,
+    let text = "Scene(name: \"light\", dx: 0.02, end_time: 1.5, coupling: (scheme: Implicit),
         regions: [Rectangle(min: (0.0, 0.0), max: (2.0, 1.0))],
         solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 1.6), (0.0, 0.0), (2.0, 0.0), (2.0, 1.6)]))],
         block: Some((name: \"box\", points: [(0.9, 0.96), (1.1, 0.96), (1.1, 1.16), (0.9, 1.16)], density: Some(200.0))),
         output: (probe_interval: 0.02, gauges: [(name: \"left\", x: 0.86), (name: \"right\", x: 1.14)]))";
-    let drafts = |out: &std::path::Path| {
-        let (b, g) = (out.join("bodies.csv"), out.join("gauges.csv"));
-        let (y, left, right) = (column(&b, "y"), column(&g, "left"), column(&g, "right"));
-        let n = y.len().min(left.len());
-        (0..n).map(|k| 1.0 + 0.5 * (left[k] + right[k]) - (y[k] - 0.1)).collect::<Vec<f64>>()
-    };
     let out = run_ok(&scene_text("light_implicit", text), "light_implicit");
-    let d = drafts(&out);
+    let d = box_drafts(&out);
     let worst = d.iter().map(|v| (v - 0.04).abs() / 0.04).fold(0.0, f64::max);
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     eprintln!("light box, implicit: largest draft error {:.2} %", 100.0 * worst);
@@ -145,12 +146,12 @@ fn light_box_floats_still_with_the_implicit_coupling() {
     let explicit = scene_text(
         "light_explicit",
         &text.replace(
-            "end_time: 1.5,",
-            "end_time: 1.5, coupling: (scheme: Explicit), modified: (wall_body_acceleration: true),",
+            "coupling: (scheme: Implicit),",
+            "coupling: (scheme: Explicit), modified: (wall_body_acceleration: true),",
         ),
     );
     let out = run_ok(&explicit, "light_explicit");
-    let worst = drafts(&out).iter().map(|v| (v - 0.04).abs() / 0.04).fold(0.0, f64::max);
+    let worst = box_drafts(&out).iter().map(|v| (v - 0.04).abs() / 0.04).fold(0.0, f64::max);
     eprintln!("light box, explicit with the lagged acceleration: largest draft error {:.0} %", 100.0 * worst);
     assert!(worst > 0.5, "the explicit feedback stayed stable ({:.1} %)", 100.0 * worst);
 }
@@ -162,7 +163,7 @@ fn light_box_floats_still_with_the_implicit_coupling() {
 /// (0.725 ρ a⁴ unbounded) falls towards it too.
 #[test]
 fn added_mass_of_a_submerged_square_approaches_potential_flow() {
-    let text = "Scene(name: \"added_mass\", dx: 0.02, end_time: 0.02,
+    let text = "Scene(name: \"added_mass\", dx: 0.02, end_time: 0.02, coupling: (scheme: Implicit),
         regions: [Rectangle(min: (0.0, 0.0), max: (3.0, 2.0))],
         solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 2.6), (0.0, 0.0), (3.0, 0.0), (3.0, 2.6)]))],
         block: Some((name: \"box\", points: [(1.4, 0.9), (1.6, 0.9), (1.6, 1.1), (1.4, 1.1)], density: Some(1000.0),

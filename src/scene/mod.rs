@@ -502,7 +502,8 @@ pub enum CouplingScheme {
     /// The body's acceleration over the step enters the walls' Neumann condition, and the
     /// added mass is solved with the body: the step's acceleration a satisfies
     /// M a = F_ext + F(a), F(a) = F(a_prev) + K (a − a_prev), K the pressure load's response
-    /// to the body's acceleration (`isph::added_mass`). Stable for light bodies too.
+    /// to the body's acceleration (`isph::added_mass`). Stable for light bodies too. Not the
+    /// default: where a thin film touches the body its response ran away (VALIDATION.md).
     Implicit,
 }
 
@@ -523,7 +524,7 @@ pub struct CouplingOptions {
 
 impl Default for CouplingOptions {
     fn default() -> Self {
-        CouplingOptions { scheme: CouplingScheme::Implicit, tol: 1.0e-7, max_iter: 30, response_tol: 1.0e-3 }
+        CouplingOptions { scheme: CouplingScheme::Explicit, tol: 1.0e-7, max_iter: 30, response_tol: 1.0e-3 }
     }
 }
 
