@@ -144,7 +144,7 @@ impl NeighbourList {
         py: Option<Periodic>,
     ) {
         let support = kernel.support();
-        self.grid = make_grid(pos, support, px, py);
+        self.grid = make_grid(pos, n_query, support, px, py);
         let g = self.grid;
         let n = pos.len();
         self.cell_of.resize(n, 0);
@@ -361,17 +361,35 @@ impl Scan<'_> {
 /// contiguous runs of memory per query instead of three.
 const CELLS_PER_SUPPORT: i64 = 2;
 
-fn make_grid(pos: &[[f64; 2]], support: f64, px: Option<Periodic>, py: Option<Periodic>) -> Grid {
+/// The grid over the particles' bounding box, but no further than the walls' box widened by
+/// its own size on every side: a droplet that leaves over a wall and falls for seconds (to
+/// y = −500 m in the Python tests' splash scene run to 11 s) would otherwise stretch the grid
+/// to millions of cells, cleared and scanned every step (560 s of a 570 s run). Particles
+/// beyond it fall into the border cells ([`Grid::coords`] clamps), which keeps every pair:
+/// clamping moves no two points further apart.
+fn make_grid(pos: &[[f64; 2]], n_query: usize, support: f64, px: Option<Periodic>, py: Option<Periodic>) -> Grid {
     let cell = support / CELLS_PER_SUPPORT as f64;
-    let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for p in pos {
-        xmin = xmin.min(p[0]);
-        xmax = xmax.max(p[0]);
-        ymin = ymin.min(p[1]);
-        ymax = ymax.max(p[1]);
-    }
+    let bbox = |ps: &[[f64; 2]]| {
+        let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for p in ps {
+            xmin = xmin.min(p[0]);
+            xmax = xmax.max(p[0]);
+            ymin = ymin.min(p[1]);
+            ymax = ymax.max(p[1]);
+        }
+        (xmin, xmax, ymin, ymax)
+    };
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = bbox(pos);
     if pos.is_empty() {
         (xmin, xmax, ymin, ymax) = (0.0, 1.0, 0.0, 1.0);
+    }
+    if pos.len() > n_query {
+        let (wx0, wx1, wy0, wy1) = bbox(&pos[n_query..]);
+        let l = (wx1 - wx0).max(wy1 - wy0).max(support);
+        xmin = xmin.max(wx0 - l);
+        xmax = xmax.min(wx1 + l).max(xmin);
+        ymin = ymin.max(wy0 - l);
+        ymax = ymax.min(wy1 + l).max(ymin);
     }
     let axis = |lo: f64, hi: f64, p: Option<Periodic>| -> (f64, f64, usize, bool) {
         match p {

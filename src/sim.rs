@@ -101,6 +101,7 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
         (summary, rec, 0.0, 0.0, checkpoint::Schedule::new(opts.checkpoint_every))
     };
     let start = Instant::now();
+    let floor = crate::isph::energy::potential_floor(&b.parts, &b.solver.cfg);
     let bar = progress_bar(opts.quiet);
     let end = scene.end_time;
     let mut ppe_iters = 0usize;
@@ -124,6 +125,16 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
         };
         match step {
             Ok(rep) => {
+                // A step whose state has come apart is failed like one that could not finish:
+                // nothing of it is written.
+                let so_far = crate::isph::energy::SoFar {
+                    fluid_initial: summary.energy.fluid_initial,
+                    to_bodies: summary.energy.sums.to_bodies,
+                };
+                let g = b.solver.cfg.gravity;
+                if let Some(what) = crate::isph::energy::runaway(&so_far, &b.solver.energy, &b.parts, g, floor) {
+                    break Err(crate::isph::StepError::BlowUp { t: t + rep.dt, what });
+                }
                 t += rep.dt;
                 ppe_iters += rep.ppe.iterations;
                 summary.record_step(&rep, t);

@@ -187,3 +187,22 @@ fn added_mass_of_a_submerged_square_approaches_potential_flow() {
     assert!(err[1].0.abs() < err[0].0.abs(), "no convergence: {err:?}");
     assert!(err[1].1.abs() < err[0].1.abs(), "rotation: no convergence: {err:?}");
 }
+
+/// The implicit coupling where the block is squeezed against the tank's wall: the Python
+/// tests' splash scene (a dam break that drives a block on a dry bed into the far wall, a
+/// particle or two caught in the gap) runs 4 s. Before the rows without fluid support were
+/// held at P = 0 (`pressure::ROW_SUPPORT`), a gap particle's PPE row with almost no diagonal
+/// gave the block an added mass of 2.1e5 kg/m (it weighs 80 kg/m) and the run blew up at
+/// 3.15 s. (Past about 4.2 s this coarse splash has created more energy than it was given,
+/// with either coupling, and the run is stopped as come apart: `energy::runaway`.)
+#[test]
+fn implicit_coupling_survives_a_block_squeezed_against_a_wall() {
+    let loaded = scene("../python/tests/scenes/tiny_splash.ron", &["coupling.scheme=Implicit"], None, Some(4.0));
+    let out = run_ok(&loaded, "squeezed_block_implicit");
+    let s = summary(&out);
+    let held = s["ppe"]["held_steps"].as_u64().unwrap();
+    let am = s["coupling"]["added_mass"][0].as_f64().unwrap();
+    eprintln!("squeezed block: {held} steps held rows, last added mass {am:.2} kg/m");
+    assert!(held > 0, "the gap rows were never held: the guard is not what this run tests");
+    assert!(am.abs() < 80.0, "added mass {am} kg/m");
+}

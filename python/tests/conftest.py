@@ -28,6 +28,12 @@ def tiny() -> Path:
 
 
 @pytest.fixture(scope="session")
+def tiny_long() -> Path:
+    """A scene that runs as long as a wall-clock test needs (tiny_splash comes apart at 4 s)."""
+    return SCENES / "tiny_slosh.ron"
+
+
+@pytest.fixture(scope="session")
 def cli() -> Path:
     """The `slidewave` binary: $SLIDEWAVE_BIN, else built (or found up to date) by cargo
     from this source tree, so that it runs the same code as the extension module."""

@@ -70,7 +70,7 @@ def test_progress_reports_end_at_the_final_time(tmp_path, tiny):
     assert reports[-1]["end_time"] == 0.3
 
 
-def test_gil_released_and_callback_exception_stops_the_run(tmp_path, tiny):
+def test_gil_released_and_callback_exception_stops_the_run(tmp_path, tiny_long):
     """A run of about 1.2 s of wall time, ended by its progress callback: another Python
     thread runs all along, and the callback's exception comes out of run()."""
 
@@ -97,7 +97,7 @@ def test_gil_released_and_callback_exception_stops_the_run(tmp_path, tiny):
     t0 = time.perf_counter()
     try:
         with pytest.raises(Enough):
-            slidewave.load(tiny, end_time=600.0).run(tmp_path / "g", threads=THREADS, progress=progress)
+            slidewave.load(tiny_long, end_time=600.0).run(tmp_path / "g", threads=THREADS, progress=progress)
     finally:
         t1 = time.perf_counter()
         done.set()
@@ -110,8 +110,8 @@ def test_gil_released_and_callback_exception_stops_the_run(tmp_path, tiny):
     assert len(during) > 0.25 * (t1 - t0) / 0.002, (len(during), t1 - t0)
 
 
-def test_keyboard_interrupt_stops_the_run(tmp_path, tiny):
-    scene = slidewave.load(tiny, end_time=120.0)
+def test_keyboard_interrupt_stops_the_run(tmp_path, tiny_long):
+    scene = slidewave.load(tiny_long, end_time=120.0)
     timer = threading.Timer(0.7, os.kill, (os.getpid(), signal.SIGINT))
     t0 = time.perf_counter()
     timer.start()

@@ -102,11 +102,17 @@ impl Solver {
             }
             let c = centres[b];
             let (nl, unknown_of, pos, owner) = (&self.nl, &self.ws.unknown_of, &parts.pos, &parts.wall_owner);
+            let support = &self.ws.supported;
             let am = &mut self.ws.added;
             am.rhs.resize(nu, 0.0);
             am.rhs.par_iter_mut().enumerate().for_each(|(r, out)| {
                 let i = unknown_of[r] as usize;
                 let mut s = 0.0;
+                if !support.get(i).copied().unwrap_or(true) {
+                    // The row sees the body as still (`pressure::ROW_SUPPORT`).
+                    *out = 0.0;
+                    return;
+                }
                 for q in nl.of(i) {
                     let j = q.j as usize;
                     if j < nf || owner[j - nf] != Owner::Body(b as u32) {
@@ -185,6 +191,7 @@ impl Solver {
                 let mut acc = vec![[0.0; 3]; nb];
                 let lo = ch * CHUNK;
                 for (i, &ri) in resp.iter().enumerate().take((lo + CHUNK).min(nf)).skip(lo) {
+                    let carry = self.supported_row(i);
                     for q in nl.of(i) {
                         let j = q.j as usize;
                         if j < nf {
@@ -192,7 +199,7 @@ impl Solver {
                         }
                         let Owner::Body(kc) = owner[j - nf] else { continue };
                         let kc = kc as usize;
-                        let own = if kc == b {
+                        let own = if kc == b && carry {
                             let e = unit_acc(dof, pos[j], centres[b]);
                             rho0 * (e[0] * q.rx + e[1] * q.ry)
                         } else {

@@ -57,36 +57,56 @@ impl Solver {
         let nl = &self.nl;
         let us = &self.ws.u_star;
         let (vel, wacc, flag) = (&parts.vel, &parts.wall_acc, &parts.flag);
+        let off = self.solve_wall_offset();
         let mut rhs = std::mem::take(&mut self.ws.rhs);
         let mut dens = std::mem::take(&mut self.ws.density_source);
-        let this = &*self;
-        rhs.par_iter_mut().zip(dens.par_iter_mut()).enumerate().for_each(|(i, (b, ds))| {
-            let ui = us[i];
-            let (mut div, mut rho_sum, mut wall, mut interior) = (0.0, 0.0, 0.0, false);
-            for p in nl.of(i) {
-                let j = p.j as usize;
-                interior |= j < nf && j != i && flag[j] == SurfaceFlag::Interior;
-                let g0 = p.grad();
-                let g = [inv_m0 * g0[0], inv_m0 * g0[1]];
-                rho_sum += m * p.w;
-                let uj = if j < nf { us[j] } else { vel[j] };
-                div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
-                if j >= nf {
-                    let acc = this.solve_wall_offset_acc(wacc[j - nf]);
-                    let aiw = -2.0 * v / rho0 * (p.r2() * p.fg) / (p.r2() + eta2);
-                    // r_w − r_i = −r_iw.
-                    wall -= aiw * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
+        let mut support = std::mem::take(&mut self.ws.supported);
+        support.resize(nf, true);
+        rhs.par_iter_mut().zip(dens.par_iter_mut()).zip(support.par_iter_mut()).enumerate().for_each(
+            |(i, ((b, ds), carry))| {
+                let ui = us[i];
+                let (mut div, mut rho_sum, mut interior) = (0.0, 0.0, false);
+                // The walls' term with and without the bodies' acceleration, and the row's
+                // Laplacian weight from fluid and from walls, for `ROW_SUPPORT`.
+                let (mut wall_a, mut wall_0, mut a_fluid, mut a_wall) = (0.0, 0.0, 0.0, 0.0);
+                for p in nl.of(i) {
+                    let j = p.j as usize;
+                    interior |= j < nf && j != i && flag[j] == SurfaceFlag::Interior;
+                    let g0 = p.grad();
+                    let g = [inv_m0 * g0[0], inv_m0 * g0[1]];
+                    rho_sum += m * p.w;
+                    let uj = if j < nf { us[j] } else { vel[j] };
+                    div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
+                    if j == i {
+                        continue;
+                    }
+                    let aij = -2.0 * v / rho0 * (p.r2() * p.fg) / (p.r2() + eta2);
+                    if j >= nf {
+                        a_wall += aij;
+                        // r_w − r_i = −r_iw.
+                        let acc = off.at(wacc[j - nf], true);
+                        wall_a -= aij * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
+                        if off.with_acceleration() {
+                            let acc0 = off.at(wacc[j - nf], false);
+                            wall_0 -= aij * rho0 * (acc0[0] * p.rx + acc0[1] * p.ry);
+                        }
+                    } else {
+                        a_fluid += aij;
+                    }
                 }
-            }
-            *b = -div / dt + wall;
-            *ds = 0.0;
-            if alpha != 0.0 && (interior || films) {
-                *ds = -alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
-                *b += *ds;
-            }
-        });
+                *carry = a_fluid >= super::pressure::ROW_SUPPORT * (a_fluid + a_wall);
+                let wall = if *carry || !off.with_acceleration() { wall_a } else { wall_0 };
+                *b = -div / dt + wall;
+                *ds = 0.0;
+                if alpha != 0.0 && (interior || films) {
+                    *ds = -alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
+                    *b += *ds;
+                }
+            },
+        );
         self.ws.rhs = rhs;
         self.ws.density_source = dens;
+        self.ws.supported = support;
     }
 
     /// Renormalised pressure gradient in difference form,
@@ -104,6 +124,7 @@ impl Solver {
         let gadd = if gravity_after && !self.split() { g } else { [0.0, 0.0] };
         let symmetric = self.cfg.modified.gradient == crate::scene::PressureGradient::Symmetric;
         let inv_m0 = self.gradient_scale();
+        let off = self.solve_wall_offset();
         let this = &*self;
         let (nl, us, lmat, vel0) = (&this.nl, &this.ws.u_star, &this.ws.lmat, &this.ws.vel0);
         let (p, flag, wacc) = (&parts.p, &parts.flag, &parts.wall_acc);
@@ -118,6 +139,7 @@ impl Solver {
                     let mut s = [0.0, 0.0];
                     // Symmetric: P_i + P_j = 2 P_i + (P_j − P_i).
                     let base = if symmetric { 2.0 * p[i] } else { 0.0 };
+                    let carry = this.supported_row(i);
                     for q in nl.of(i) {
                         let j = q.j as usize;
                         if j == i {
@@ -126,7 +148,7 @@ impl Solver {
                         let dp = if j < nf {
                             p[j] - p[i]
                         } else {
-                            let a = this.solve_wall_offset_acc(wacc[j - nf]);
+                            let a = off.at(wacc[j - nf], carry);
                             -rho0 * (a[0] * q.rx + a[1] * q.ry)
                         };
                         let gw = q.grad();
@@ -162,6 +184,7 @@ impl Solver {
         let dx = self.cfg.dx;
         let no_slip = self.cfg.modified.no_slip;
         let inv_m0 = self.gradient_scale();
+        let off = self.wall_offset();
         let this = &*self;
         let nl = &this.nl;
         let mu = &this.ws.mu;
@@ -174,6 +197,7 @@ impl Solver {
             .map(|c| {
                 let mut acc = vec![BodyLoad::default(); nb];
                 for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
+                    let carry = this.supported_row(i);
                     for q in nl.of(i) {
                         let j = q.j as usize;
                         if j < nf {
@@ -182,7 +206,7 @@ impl Solver {
                         let w = j - nf;
                         let Owner::Body(k) = owner[w] else { continue };
                         let k = k as usize;
-                        let a = this.wall_offset_acc(wacc[w]);
+                        let a = off.at(wacc[w], carry);
                         let pw = p[i] - rho0 * (a[0] * q.rx + a[1] * q.ry);
                         let g0 = q.grad();
                         // The symmetric gradient's scale, so that the load is equal and opposite

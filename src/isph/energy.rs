@@ -217,6 +217,60 @@ impl EnergyTotals {
     }
 }
 
+/// The lowest potential per unit mass in the container, min over the fixed walls of −g·r
+/// (J/kg). None where the bound does not exist: no fixed wall, or gravity along a periodic
+/// direction (a channel driven by a body force takes energy from it without end).
+pub fn potential_floor(parts: &crate::particles::Particles, cfg: &super::SolverConfig) -> Option<f64> {
+    let g = cfg.gravity;
+    if (cfg.periodic_x.is_some() && g[0] != 0.0) || (cfg.periodic_y.is_some() && g[1] != 0.0) {
+        return None;
+    }
+    let nf = parts.nf;
+    let low = (0..parts.nw())
+        .filter(|&w| matches!(parts.wall_owner[w], crate::particles::Owner::Solid(_)))
+        .map(|w| -(g[0] * parts.pos[nf + w][0] + g[1] * parts.pos[nf + w][1]))
+        .fold(f64::INFINITY, f64::min);
+    low.is_finite().then_some(low)
+}
+
+/// A diagnosis where the fluid's kinetic energy exceeds all the energy it could have been
+/// given: what it had above the container's floor (`floor`, [`potential_floor`]) at t = 0, the
+/// work the bodies did on it since, and what droplets that left the container gained by
+/// falling below its floor. KE = E − PE ≤ E − PE_floor for any motion that creates no energy;
+/// the default scheme's own gains are a few per cent of that bound (VALIDATION.md, "Energy")
+/// and a dam break's kinetic energy peaks near half of it, so only a run that has come apart
+/// crosses it. One forced to dt = 0.05 s, once a new AMG hierarchy had rescued its diverging
+/// pressure solves, kept its speeds below the 100 m/s limit while its kinetic energy went from
+/// 519 to 1.1e5 J/m in one step (the bound: 1.05e5) and 1 658 of its particles left the tank.
+pub fn runaway(
+    totals: &SoFar,
+    now: &EnergyStep,
+    parts: &crate::particles::Particles,
+    g: [f64; 2],
+    floor: Option<f64>,
+) -> Option<String> {
+    let low = floor?;
+    let m = parts.mass;
+    let nf = parts.nf;
+    // In order, so the verdict does not depend on the thread count.
+    let fallen: f64 = parts.pos[..nf].iter().map(|r| (low + (g[0] * r[0] + g[1] * r[1])).max(0.0)).sum::<f64>() * m;
+    let given = (totals.fluid_initial - m * nf as f64 * low) + (-totals.to_bodies).max(0.0) + fallen;
+    (now.ke > given.max(0.0) && now.ke > 0.0).then(|| {
+        format!(
+            "the fluid's kinetic energy {:.4e} J/m is more than all it could have been given, \
+             {given:.4e} J/m (its energy above the container's floor at t = 0, the bodies' work on it, and \
+             what droplets gained falling out of the container)",
+            now.ke
+        )
+    })
+}
+
+/// What [`runaway`] needs of the run's totals.
+pub struct SoFar {
+    pub fluid_initial: f64,
+    pub to_bodies: f64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

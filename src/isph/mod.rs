@@ -208,8 +208,20 @@ pub(crate) struct Workspace {
     /// Right-hand side gathered onto the unknowns.
     pub rhs_u: Vec<f64>,
     pub x: Vec<f64>,
+    /// The PPE's warm start, kept for a second try with a new AMG hierarchy.
+    pub x_start: Vec<f64>,
+    /// The last PPE solve failed with a carried-over hierarchy and was retried with a new one.
+    pub ppe_retried: bool,
     /// Unknown index of each fluid particle, u32::MAX for Dirichlet ones.
     pub unknown: Vec<u32>,
+    /// Interior particles held at P = 0 in the PPE: the rows without fluid support
+    /// (`pressure::ROW_SUPPORT`) and one particle per pocket ([`pressure::find_pockets`]);
+    /// the number of pockets.
+    pub held: Vec<bool>,
+    pub pockets: usize,
+    /// Set while the PPE is assembled again to search for pockets after a failed solve.
+    pub search_pockets: bool,
+    pub pocket_queue: Vec<u32>,
     /// `unknown` of the previous step, and per unknown its index then (u32::MAX if new).
     pub unknown_prev: Vec<u32>,
     pub old_of_new: Vec<u32>,
@@ -244,6 +256,8 @@ pub(crate) struct Workspace {
     pub visc: viscous::ViscousWork,
     /// The density term's share of the PPE source, per fluid particle.
     pub density_source: Vec<f64>,
+    /// Per fluid particle: whether its PPE row has fluid support (`pressure::ROW_SUPPORT`).
+    pub supported: Vec<bool>,
     pub exact: projection::ExactWork,
 }
 
@@ -317,6 +331,7 @@ impl Solver {
         ws.rhs.resize(nf, 0.0);
         ws.shift.resize(nf, [0.0; 2]);
         ws.density_source.resize(nf, 0.0);
+        ws.supported.resize(nf, true);
     }
 
     /// The ledger's state entries (KE, PE of fluid and bodies) for the current state, with

@@ -13,37 +13,91 @@ use crate::particles::{Particles, SurfaceFlag};
 use crate::scene::Scheme;
 use rayon::prelude::*;
 
+/// The least share of a row's Laplacian weight Σ_j a_ij that its fluid neighbours must hold for
+/// the row to have fluid support. A particle squeezed into a gap narrower than dx between a
+/// body and a wall, with one or two fluid neighbours at the kernel's edge and twenty wall ones,
+/// has a PPE row with almost no diagonal, and any source over it is a huge pressure:
+/// - the walls' Neumann term ρ a_w·r_iw gave such a particle 4.9e6 Pa per m/s² of the block's
+///   acceleration, an added mass of 2.1e5 kg/m for an 80 kg/m block, and the run blew up
+///   (`python/tests/scenes/tiny_splash.ron` with the implicit coupling, t = 3.15 s; the
+///   share was 5e-6 then, and below 0.1 for the 60 steps before);
+/// - its divergence term gave 2e8 N on the block a step later (t = 4.56 s).
+///
+/// So an interior particle without support is held at P = 0 in the PPE, as a free-surface
+/// particle is (it sits in a film), and the walls it sees carry no body acceleration (they are
+/// still within the step for it, as the explicit coupling has every row). Ordinary rows hold
+/// 0.25 (a corner) to 1: the Martin & Moyce dam break at dx 0.02 over 3 s has no interior row
+/// below 0.1, the Heinrich submarine at dx 0.036 four row-steps in 3 s, Koshizuka & Oka 15.
+pub(crate) const ROW_SUPPORT: f64 = 0.1;
+
+/// The walls' hydrostatic offset, ∂P/∂n = ρ(base − a_w)·n, taken once per loop.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct WallOffset {
+    base: [f64; 2],
+    acc: bool,
+}
+
+impl WallOffset {
+    /// base − a_w where the bodies' acceleration is on and the row carries it, else base.
+    #[inline]
+    pub(crate) fn at(&self, a_w: [f64; 2], row: bool) -> [f64; 2] {
+        if self.acc && row {
+            [self.base[0] - a_w[0], self.base[1] - a_w[1]]
+        } else {
+            self.base
+        }
+    }
+
+    /// Whether a_w enters the offset at all.
+    pub(crate) fn with_acceleration(&self) -> bool {
+        self.acc
+    }
+}
+
 impl Solver {
     /// Acceleration the walls' hydrostatic offset carries: g − a_w where gravity is handled
     /// outside the PPE, −a_w where it is in u*; zero when the option is off. a_w is the
-    /// body's acceleration: with the implicit coupling (the default) the solve takes last
-    /// step's and `added_mass` then brings pressure and walls to this step's solved one.
-    /// With the explicit coupling it is left out unless `modified.wall_body_acceleration`
+    /// body's acceleration: with the implicit coupling the solve takes last step's and
+    /// `added_mass` then brings pressure and walls to this step's solved one. With the
+    /// explicit coupling (the default) it is left out unless `modified.wall_body_acceleration`
     /// asks for the lagged one: fed back explicitly it makes light bodies unstable (a
     /// floating box of half the water's density blows up within 0.2 s).
     ///
     /// This is the offset of the total pressure (for loads and sensors); the solve and the
-    /// correction use [`Solver::solve_wall_offset_acc`].
-    pub(crate) fn wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
+    /// correction use [`Solver::solve_wall_offset`]. Hot loops take it once and evaluate it per
+    /// pair with [`WallOffset::at`], which also leaves a_w out of the rows that cannot carry it
+    /// (see [`Solver::supported_row`]).
+    pub(crate) fn wall_offset(&self) -> WallOffset {
         let m = &self.cfg.modified;
         if self.cfg.scheme == Scheme::Paper || !m.wall_hydrostatic {
-            return [0.0, 0.0];
+            return WallOffset { base: [0.0, 0.0], acc: false };
         }
         let g = if m.gravity_outside_ppe { self.cfg.gravity } else { [0.0, 0.0] };
-        let a = if m.wall_body_acceleration || self.implicit_coupling() { a_w } else { [0.0, 0.0] };
-        [g[0] - a[0], g[1] - a[1]]
+        WallOffset { base: g, acc: m.wall_body_acceleration || self.implicit_coupling() }
     }
 
-    /// The wall offset of the pressure the PPE is solved for: [`Solver::wall_offset_acc`], less
+    /// The wall offset of the pressure the PPE is solved for: [`Solver::wall_offset`], less
     /// g under the hydrostatic split (the hydrostatic part carries it exactly).
-    pub(crate) fn solve_wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
-        let a = self.wall_offset_acc(a_w);
+    pub(crate) fn solve_wall_offset(&self) -> WallOffset {
+        let mut o = self.wall_offset();
         if self.split() {
             let g = self.cfg.gravity;
-            [a[0] - g[0], a[1] - g[1]]
-        } else {
-            a
+            o.base = [o.base[0] - g[0], o.base[1] - g[1]];
         }
+        o
+    }
+
+    /// [`Solver::solve_wall_offset`] at wall acceleration a_w, for a row that carries it.
+    pub(crate) fn solve_wall_offset_acc(&self, a_w: [f64; 2]) -> [f64; 2] {
+        self.solve_wall_offset().at(a_w, true)
+    }
+
+    /// Whether fluid row i has fluid support ([`ROW_SUPPORT`]), so that its walls carry the
+    /// bodies' acceleration: set by the modified scheme's PPE source each step; true before
+    /// the first one and in the paper's scheme.
+    #[inline]
+    pub(crate) fn supported_row(&self, i: usize) -> bool {
+        self.ws.supported.get(i).copied().unwrap_or(true)
     }
 
     /// Whether the PPE is solved for the dynamic pressure (`modified.hydrostatic_split`).
@@ -146,8 +200,29 @@ impl Solver {
         std::mem::swap(&mut ws.unknown, &mut ws.unknown_prev);
         ws.unknown.resize(nf, u32::MAX);
         ws.unknown_of.clear();
+        let (flag, supported) = (&parts.flag, &ws.supported);
+        let starved = |i: usize| flag[i] == SurfaceFlag::Interior && !supported.get(i).copied().unwrap_or(true);
+        let unknown = |i: usize| flag[i] == SurfaceFlag::Interior && !starved(i);
+        // Pockets are searched for only after a solve failed (`solve_ppe`): a breadth-first
+        // pass over every pair each step cost 10 % of the bench's time.
+        if ws.search_pockets {
+            ws.pockets = find_pockets(&self.nl, unknown, nf, &mut ws.held, &mut ws.pocket_queue);
+            let closed = nf > 0 && (0..nf).all(unknown);
+            if ws.pockets == 1 && ws.held[0] && closed {
+                // The whole fluid is one closed pocket: pinned below, its right-hand side centred.
+                ws.held[0] = false;
+                ws.pockets = 0;
+            }
+        } else {
+            ws.pockets = 0;
+            ws.held.clear();
+            ws.held.resize(nf, false);
+        }
+        for (i, h) in ws.held.iter_mut().enumerate() {
+            *h |= starved(i);
+        }
         for i in 0..nf {
-            ws.unknown[i] = if parts.flag[i] == SurfaceFlag::Interior {
+            ws.unknown[i] = if parts.flag[i] == SurfaceFlag::Interior && !ws.held[i] {
                 ws.unknown_of.push(i as u32);
                 k += 1;
                 k - 1
@@ -191,7 +266,8 @@ impl Solver {
         ws.x.resize(n, 0.0);
         let (rhs_full, p_old) = (&ws.rhs, &parts.p);
         // Known surface pressures move to the right-hand side: a_ij P_j for Dirichlet j.
-        let p_dir = |j: usize| if pinned && j == 0 { 0.0 } else { p_old[j] };
+        let pin = &ws.held;
+        let p_dir = |j: usize| if (pinned && j == 0) || pin[j] { 0.0 } else { p_old[j] };
         par_rows(&mut ws.row_entries, &mut ws.row_info, &ws.slot_ptr, |r, out, info| {
             let i = unknown_of[r] as usize;
             let (mut diag, mut b, mut k, mut at) = (0.0, rhs_full[i], 0, 0);
@@ -264,27 +340,52 @@ impl Solver {
     /// pressure back onto the fluid particles (0 on Dirichlet ones).
     pub(crate) fn solve_ppe(&mut self, parts: &mut Particles) -> Result<SolveInfo, String> {
         let n = self.ws.unknown_of.len();
-        let ws = &mut self.ws;
         if let Some(dir) = &self.dump_ppe {
             if self.steps.is_multiple_of(50) {
+                let ws = &self.ws;
                 let _ = dump_system(&dir.join(format!("ppe_{:06}.txt", self.steps)), &self.matrix, &ws.rhs_u, &ws.x);
             }
         }
         let info = if n == 0 {
             SolveInfo { converged: true, ..Default::default() }
         } else if self.cfg.scheme == Scheme::Paper {
-            let p = &self.cfg.paper;
+            let (p, ws) = (&self.cfg.paper, &mut self.ws);
             jacobi_relax(&self.matrix, &ws.rhs_u, &mut ws.x, p.jacobi_omega, p.jacobi_sweeps, self.cfg.solve.tol)
         } else {
             // The AMG hierarchy is rebuilt only every `reuse_steps` steps or once the
             // iterations have grown by `reuse_growth`; in between (across renumberings of the
             // fluid too) it is retargeted at the new matrix (`AmgHierarchy::retarget`).
+            let ws = &mut self.ws;
             let keep = keeps_hierarchy(&self.cfg.solve.amg, ws, &self.psolver);
             let old = keep.then_some(&ws.old_of_new[..]);
-            let info = self
-                .psolver
-                .solve_reusing(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve, old)
-                .map_err(|e| e.to_string())?;
+            ws.ppe_retried = false;
+            if keep {
+                ws.x_start.clear();
+                ws.x_start.extend_from_slice(&ws.x);
+            }
+            let mut out = self.psolver.solve_reusing(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve, old);
+            if out.is_err() && keep {
+                // A hierarchy carried over from an older matrix can stop being a positive
+                // definite preconditioner for this one (a Krylov breakdown, or no convergence):
+                // build it anew and solve again from the same start.
+                ws.x.clear();
+                ws.x.extend_from_slice(&ws.x_start);
+                ws.ppe_retried = true;
+                out = self.psolver.solve_reusing(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve, None);
+            }
+            if out.is_err() {
+                // A pocket of water that no free surface reaches makes the matrix singular:
+                // pin one particle in each (`find_pockets`) and solve the new system.
+                self.ws.search_pockets = true;
+                self.assemble_ppe(parts);
+                self.ws.search_pockets = false;
+                if self.ws.pockets > 0 {
+                    let ws = &mut self.ws;
+                    out = self.psolver.solve_reusing(&self.matrix, &ws.rhs_u, &mut ws.x, &self.cfg.solve, None);
+                }
+            }
+            let info = out.map_err(|e| e.to_string())?;
+            let ws = &mut self.ws;
             if info.rebuilt {
                 ws.amg_age = 0;
                 ws.amg_base_iterations = info.iterations.max(1);
@@ -293,6 +394,7 @@ impl Solver {
             }
             info
         };
+        let ws = &mut self.ws;
         ws.reordered = false;
         let (unknown, x, flag) = (&ws.unknown, &ws.x, &parts.flag);
         // Dirichlet particles keep the surface value set before assembly.
@@ -306,6 +408,71 @@ impl Solver {
         });
         Ok(info)
     }
+}
+
+/// Marks in `pin` one particle of every set of unknown (`interior`) particles that no Dirichlet
+/// particle reaches through the PPE's couplings (a pocket), and returns their number. Such a
+/// set has Neumann walls all round: its rows sum to zero, the matrix is singular there, and the
+/// solve breaks down. It is seldom the whole fluid (a closed box, pinned by `assemble_ppe`
+/// itself), more often a particle or two squeezed between a body and a wall with no fluid
+/// neighbour that is not one of them (`python/tests/scenes/tiny_splash.ron`: one particle
+/// 1.5 cm from the tank's wall behind the block, whose row had a zero diagonal, broke the run
+/// at t = 4.45 s). A pocket's pressure is defined up to a constant: its first particle is held
+/// at P = 0, the others are solved relative to it. Breadth-first from the rows that see a
+/// Dirichlet particle, in index order, so the marks are deterministic. O(pairs).
+pub(crate) fn find_pockets(
+    nl: &crate::neighbours::NeighbourList,
+    interior: impl Fn(usize) -> bool,
+    nf: usize,
+    pin: &mut Vec<bool>,
+    queue: &mut Vec<u32>,
+) -> usize {
+    pin.clear();
+    pin.resize(nf, false);
+    queue.clear();
+    let couples = |p: &crate::neighbours::Pair, i: usize| {
+        let j = p.j as usize;
+        j < nf && j != i && p.fg != 0.0
+    };
+    // `pin`'s buffer is the visited mask first, then the pin mask.
+    let mut state = std::mem::take(pin);
+    for (i, s) in state.iter_mut().enumerate() {
+        if interior(i) && nl.of(i).iter().any(|p| couples(p, i) && !interior(p.j as usize)) {
+            *s = true;
+            queue.push(i as u32);
+        }
+    }
+    let mut head = 0;
+    let flood = |queue: &mut Vec<u32>, state: &mut Vec<bool>, mut head: usize| {
+        while head < queue.len() {
+            let i = queue[head] as usize;
+            head += 1;
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                if couples(p, i) && interior(j) && !state[j] {
+                    state[j] = true;
+                    queue.push(j as u32);
+                }
+            }
+        }
+        head
+    };
+    head = flood(queue, &mut state, head);
+    let mut pockets = Vec::new();
+    for i in 0..nf {
+        if interior(i) && !state[i] {
+            pockets.push(i);
+            state[i] = true;
+            queue.push(i as u32);
+            head = flood(queue, &mut state, head);
+        }
+    }
+    state.iter_mut().for_each(|s| *s = false);
+    for &i in &pockets {
+        state[i] = true;
+    }
+    *pin = state;
+    pockets.len()
 }
 
 /// Whether the next AMG solve keeps the hierarchy of the last one (else it builds a new one).
@@ -402,4 +569,45 @@ fn par_rows2<A: Send, B: Send, F: Fn(usize, &mut [A], &mut [B]) + Sync>(
     }
     let n = offsets.len() - 1;
     rec(a, b, offsets, 0, n, &f);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::find_pockets;
+    use crate::kernel::{Kernel, KernelKind};
+    use crate::neighbours::NeighbourList;
+    use crate::particles::SurfaceFlag;
+
+    /// Two blocks of interior particles, far apart: the one with a surface row is reached
+    /// from it; the other (water sealed off) is a pocket, pinned at its first particle; a
+    /// lone interior particle with no fluid neighbour is one too. Without a surface row
+    /// anywhere every block is a pocket.
+    #[test]
+    fn sealed_water_is_a_pocket_pinned_at_its_first_particle() {
+        let dx = 0.02;
+        let kernel = Kernel::new(KernelKind::CubicSpline, 1.3 * dx);
+        let mut pos = Vec::new();
+        for (x0, n) in [(0.0, 6), (1.0, 5)] {
+            for a in 0..n {
+                for b in 0..n {
+                    pos.push([x0 + a as f64 * dx, b as f64 * dx]);
+                }
+            }
+        }
+        let lone = pos.len();
+        pos.push([2.0, 0.0]);
+        let nf = pos.len();
+        let mut nl = NeighbourList::new();
+        nl.build(&pos, nf, &kernel, None, None);
+        let mut flag = vec![SurfaceFlag::Interior; nf];
+        flag[5] = SurfaceFlag::Surface; // top of the first block's first column
+        let (mut pin, mut queue) = (Vec::new(), Vec::new());
+        let n = find_pockets(&nl, |i| flag[i] == SurfaceFlag::Interior, nf, &mut pin, &mut queue);
+        assert_eq!(n, 2);
+        let pinned: Vec<usize> = (0..nf).filter(|&i| pin[i]).collect();
+        assert_eq!(pinned, vec![36, lone]);
+        let n = find_pockets(&nl, |_| true, nf, &mut pin, &mut queue);
+        assert_eq!(n, 3);
+        assert_eq!((0..nf).filter(|&i| pin[i]).collect::<Vec<_>>(), vec![0, 36, lone]);
+    }
 }

@@ -99,7 +99,9 @@ impl Solver {
         out.iter_mut().for_each(|o| *o = 0.0);
         let v = parts.volume();
         let rho0 = parts.rho0;
+        let off = self.wall_offset();
         for i in 0..nf {
+            let carry = self.supported_row(i);
             for q in self.nl.of(i) {
                 let j = q.j as usize;
                 if j < nf || member[j - nf] == u16::MAX {
@@ -110,7 +112,7 @@ impl Solver {
                 let (n, l, c) = (patches[k].normal, patches[k].length, patches[k].c);
                 // Height of i above the wall surface: r_iw·n less the wall particle's depth.
                 let hi = q.rx * n[0] + q.ry * n[1] - parts.wall_depth[w];
-                let a = self.wall_offset_acc(parts.wall_acc[w]);
+                let a = off.at(parts.wall_acc[w], carry);
                 let ps = parts.p[i] - rho0 * hi * (a[0] * n[0] + a[1] * n[1]);
                 out[k] -= v * v * 2.0 * ps * (g[0] * n[0] + g[1] * n[1]) / (2.0 * c * l);
             }

@@ -30,6 +30,12 @@ pub struct StepReport {
     /// The first body's added mass, −diag(K): kg/m along x and y, kg·m²/m in rotation (0 where
     /// not solved).
     pub added_mass: [f64; 3],
+    /// Interior particles held at P = 0 in the PPE (rows without fluid support, and one per
+    /// pocket; see `pressure::ROW_SUPPORT`, `pressure::find_pockets`), and the pockets.
+    pub held: usize,
+    pub pockets: usize,
+    /// Whether the PPE failed with a carried-over AMG hierarchy and was solved with a new one.
+    pub ppe_retried: bool,
 }
 
 impl Solver {
@@ -290,6 +296,9 @@ impl Solver {
         });
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+        rep.held = self.ws.held.iter().filter(|&&h| h).count();
+        rep.pockets = self.ws.pockets;
+        rep.ppe_retried = self.ws.ppe_retried;
         if self.exact_projection_on() {
             let exact = timed(&mut times.pressure_solve, || {
                 let dens = std::mem::take(&mut self.ws.density_source);
@@ -363,6 +372,9 @@ impl Solver {
         }
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+        rep.held = self.ws.held.iter().filter(|&&h| h).count();
+        rep.pockets = self.ws.pockets;
+        rep.ppe_retried = self.ws.ppe_retried;
         if !rep.ppe.converged && rep.diagnostic.is_none() {
             rep.diagnostic = Some(format!(
                 "Jacobi relaxation stopped at ‖r‖/‖b‖ = {:.2e} after {} sweeps",

@@ -27,6 +27,15 @@ pub struct PpeStats {
     /// Steps whose preconditioner was built anew; in the others the AMG hierarchy of an
     /// earlier step was kept (`solver.amg.reuse_steps`).
     pub preconditioner_builds: usize,
+    /// Solves that failed with a kept AMG hierarchy (a Krylov breakdown, or no convergence)
+    /// and were solved again with a new one.
+    pub retried_solves: usize,
+    /// Interior particles held at P = 0 for want of fluid support, or one per pocket of
+    /// water that no free surface reaches (README, "The method"): the most in one step, the
+    /// steps with any, and the most pockets in one step.
+    pub held_max: usize,
+    pub held_steps: usize,
+    pub pockets_max: usize,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

@@ -381,6 +381,10 @@ impl Summary {
         p.unknowns_mean = (p.unknowns_mean * n + rep.unknowns as f64) / m;
         p.setup_s += rep.ppe.setup_s;
         p.preconditioner_builds += rep.ppe.rebuilt as usize;
+        p.retried_solves += rep.ppe_retried as usize;
+        p.held_max = p.held_max.max(rep.held);
+        p.held_steps += (rep.held > 0) as usize;
+        p.pockets_max = p.pockets_max.max(rep.pockets);
         p.iterate_s += rep.ppe.solve_s;
         if !rep.ppe.converged {
             p.unconverged_steps += 1;
