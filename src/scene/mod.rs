@@ -497,13 +497,15 @@ impl Default for TimeOptions {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 pub enum CouplingScheme {
     /// The load from this step's pressure (walls without the body's acceleration) drives
-    /// the body's step: first order in dt, and the block's slide moves with dt.
+    /// the body's step: first order in dt, and the block's slide moves with dt. The default
+    /// until the implicit coupling could be relied on; most figures of VALIDATION.md's
+    /// Heinrich and tuning sections were measured with it.
     Explicit,
     /// The body's acceleration over the step enters the walls' Neumann condition, and the
     /// added mass is solved with the body: the step's acceleration a satisfies
     /// M a = F_ext + F(a), F(a) = F(a_prev) + K (a − a_prev), K the pressure load's response
-    /// to the body's acceleration (`isph::added_mass`). Stable for light bodies too. Not the
-    /// default: where a thin film touches the body its response ran away (VALIDATION.md).
+    /// to the body's acceleration (`isph::added_mass`). Stable for light bodies too. The
+    /// default (since PPE rows without fluid support are held at P = 0: VALIDATION.md).
     Implicit,
 }
 
@@ -524,7 +526,7 @@ pub struct CouplingOptions {
 
 impl Default for CouplingOptions {
     fn default() -> Self {
-        CouplingOptions { scheme: CouplingScheme::Explicit, tol: 1.0e-7, max_iter: 30, response_tol: 1.0e-3 }
+        CouplingOptions { scheme: CouplingScheme::Implicit, tol: 1.0e-7, max_iter: 30, response_tol: 1.0e-3 }
     }
 }
 
