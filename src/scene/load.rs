@@ -165,8 +165,10 @@ pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, S
         let (key, value) = a.split_once('=').ok_or_else(|| oerr("expected key.path=value".into()))?;
         let key = key.trim();
         let value = value.trim();
-        let parsed: serde_json::Value =
-            serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        let parsed = match ron_variant(value) {
+            Some(v) => v.map_err(|e| oerr(format!("`{value}` is not a RON value: {e}")))?,
+            None => serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string())),
+        };
         let mut node = &mut tree;
         let parts: Vec<&str> = key.split('.').collect();
         for (depth, part) in parts.iter().enumerate() {
@@ -200,16 +202,46 @@ pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, S
                 _ => return Err(oerr(format!("unknown path `{key}`: `{here}` is a scalar, not a struct"))),
             };
         }
-        if node.is_object() || node.is_array() {
-            return Err(oerr(format!("`{key}` is a struct or list, not a scalar field")));
+        // An enum field holds its variant's name (a unit variant) or a one-key object (a
+        // variant with fields): either may be replaced by a variant written in RON.
+        let variant = |v: &serde_json::Value| v.as_object().is_some_and(|m| m.len() == 1);
+        let enum_field = node.is_string() || variant(node);
+        if (node.is_object() || node.is_array()) && !(enum_field && (variant(&parsed) || parsed.is_string())) {
+            return Err(oerr(format!(
+                "`{key}` is a struct or list, not a scalar field (an enum variant with fields is written `Name(field: value, ...)`)"
+            )));
         }
         // Numbers are accepted for numeric fields whether written as 140 or 140.0.
         *node = parsed;
     }
-    serde_path_to_error::deserialize(tree).map_err(|e| SceneError::Override {
-        assignment: assignments.join(" "),
-        msg: format!("field `{}`: {}", e.path(), e.inner()),
+    serde_path_to_error::deserialize(tree).map_err(|e| {
+        // Name the assignment that set the offending field, where one did.
+        let path = e.path().to_string();
+        let own = assignments.iter().find(|a| a.split_once('=').is_some_and(|(k, _)| path.starts_with(k.trim())));
+        SceneError::Override {
+            assignment: own.cloned().unwrap_or_else(|| assignments.join(" ")),
+            msg: format!("field `{path}`: {}", e.inner()),
+        }
     })
+}
+
+/// A value written as a RON enum variant with fields, `Name(field: value, ...)`, as the JSON
+/// tree holds it, `{"Name": {"field": value, ...}}`; None for anything else.
+fn ron_variant(value: &str) -> Option<Result<serde_json::Value, String>> {
+    let open = value.find('(')?;
+    let name = &value[..open];
+    let first = name.chars().next()?;
+    if !first.is_ascii_uppercase()
+        || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        || !value.ends_with(')')
+    {
+        return None;
+    }
+    let fields = ron::from_str::<ron::Value>(&value[open..]).map_err(|e| e.to_string());
+    Some(fields.and_then(|f| {
+        let inner = serde_json::to_value(f).map_err(|e| e.to_string())?;
+        Ok(serde_json::json!({ name: inner }))
+    }))
 }
 
 #[cfg(test)]
@@ -249,5 +281,24 @@ mod tests {
         assert!(e.contains("fluid.density"), "{e}");
         let e = apply_overrides(&s, &["block.mass=1".into()]).unwrap_err().to_string();
         assert!(e.contains("None"), "{e}");
+    }
+
+    /// An enum variant with fields is set in RON, `Name(field: value)`; a wrong field in it is
+    /// named, and the error names that assignment, not every other one beside it.
+    #[test]
+    fn set_takes_an_enum_variant_with_fields() {
+        let text = "Scene(name: \"x\", block: Some((name: \"b\", points: [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0)])))";
+        let s = parse_scene(text, Path::new("s.ron")).unwrap();
+        let set = |a: &[&str]| apply_overrides(&s, &a.iter().map(|x| x.to_string()).collect::<Vec<_>>());
+        let s2 = set(&["block.motion=LnCosh(a0: 4.0, u_t: 0.8, stop: 0.651)"]).unwrap();
+        let json = serde_json::to_value(&s2.block.as_ref().unwrap().motion).unwrap();
+        assert_eq!(json["LnCosh"]["u_t"], 0.8, "{json}");
+        // And back to a unit variant, and from one variant with fields to another.
+        let s3 = apply_overrides(&s2, &["block.motion=Dynamic".into()]).unwrap();
+        assert_eq!(serde_json::to_value(&s3.block.unwrap().motion).unwrap(), "Dynamic");
+        let e = set(&["dx=0.02", "block.motion=LnCosh(a0: 4.0, ut: 0.8, stop: 0.651)"]).unwrap_err().to_string();
+        assert!(e.contains("ut") && !e.contains("dx=0.02"), "{e}");
+        let e = set(&["block.motion=LnCosh(a0: 4.0,"]).unwrap_err().to_string();
+        assert!(e.contains("block.motion"), "{e}");
     }
 }
