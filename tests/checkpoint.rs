@@ -37,9 +37,13 @@ fn scene() -> PathBuf {
 }
 
 fn spawn(out: &Path, extra: &[&str]) -> Child {
+    spawn_until(out, END, extra)
+}
+
+fn spawn_until(out: &Path, end: &str, extra: &[&str]) -> Child {
     let _ = std::fs::remove_dir_all(out);
     Command::new(env!("CARGO_BIN_EXE_slidewave"))
-        .args(["run", scene().to_str().unwrap(), "--dx", "0.036", "--end-time", END, "--quiet", "--out"])
+        .args(["run", scene().to_str().unwrap(), "--dx", "0.036", "--end-time", end, "--quiet", "--out"])
         .arg(out)
         .args(extra)
         .stdout(Stdio::null())
@@ -256,7 +260,10 @@ fn resume_refuses_a_changed_scene_and_a_missing_checkpoint() {
 }
 
 /// dt forced to 0.05 s (every other limit lifted): the run diverges within a few steps,
-/// stops with `status: "failed"` and a diagnosis, and keeps the rows written before.
+/// stops with `status: "failed"` and a diagnosis, and keeps the rows written before. It is
+/// given 2 s: since a failed PPE solve is retried with a new AMG hierarchy, the run no longer
+/// fails on its solver at 0.35 s but comes apart at 0.55–0.65 s, when its kinetic energy
+/// exceeds all it was given (`isph::energy::runaway`).
 #[test]
 fn a_diverging_run_stops_with_a_diagnosis_and_intact_outputs() {
     let d = common::root().join("target/test-runs/checkpoint_unstable");
@@ -265,7 +272,7 @@ fn a_diverging_run_stops_with_a_diagnosis_and_intact_outputs() {
     for s in &sets {
         args.extend(["--set", s]);
     }
-    let (code, err) = finish(spawn(&d, &args));
+    let (code, err) = finish(spawn_until(&d, "2.0", &args));
     assert_eq!(code, 1, "{err}");
     let s = common::summary(&d);
     assert_eq!(s["status"], "failed");
