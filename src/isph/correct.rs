@@ -44,6 +44,10 @@ impl Solver {
     /// film's thinness, not a compression error: fed in, it pulled such particles (in a
     /// run-up film, or on a dam-break bed) with a force ∝ 1/dt², the force limit cut dt, the
     /// force grew again, and the run blew up at dt ≈ 6e-5 s with P ≈ −9 MPa.
+    ///
+    /// It also decides which rows have fluid support (`ws.supported`, [`super::pressure::ROW_SUPPORT`]):
+    /// the walls of a row without it carry no body acceleration, here and in the correction,
+    /// the loads and the sensors, and `assemble_ppe` holds the row at P = 0.
     pub(crate) fn ppe_source_modified(&mut self, parts: &Particles, dt: f64) {
         let nf = parts.nf;
         let v = parts.volume();

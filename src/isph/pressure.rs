@@ -25,9 +25,10 @@ use rayon::prelude::*;
 ///
 /// So an interior particle without support is held at P = 0 in the PPE, as a free-surface
 /// particle is (it sits in a film), and the walls it sees carry no body acceleration (they are
-/// still within the step for it, as the explicit coupling has every row). Ordinary rows hold
-/// 0.25 (a corner) to 1: the Martin & Moyce dam break at dx 0.02 over 3 s has no interior row
-/// below 0.1, the Heinrich submarine at dx 0.036 four row-steps in 3 s, Koshizuka & Oka 15.
+/// still within the step for it, as the explicit coupling has every row). Such rows are rare
+/// where the fluid is not squeezed: the Martin & Moyce dam break at dx 0.02 over 3 s has no
+/// interior row below 0.1, the Heinrich submarine at dx 0.036 four row-steps in 3 s, Koshizuka &
+/// Oka 15 (the distribution of the share over ordinary rows was not measured).
 pub(crate) const ROW_SUPPORT: f64 = 0.1;
 
 /// The walls' hydrostatic offset, ∂P/∂n = ρ(base − a_w)·n, taken once per loop.
