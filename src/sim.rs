@@ -127,12 +127,9 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
             Ok(rep) => {
                 // A step whose state has come apart is failed like one that could not finish:
                 // nothing of it is written.
-                let so_far = crate::isph::energy::SoFar {
-                    fluid_initial: summary.energy.fluid_initial,
-                    to_bodies: summary.energy.sums.to_bodies,
-                };
                 let g = b.solver.cfg.gravity;
-                if let Some(what) = crate::isph::energy::runaway(&so_far, &b.solver.energy, &b.parts, g, floor) {
+                if let Some(what) = crate::isph::energy::runaway(&summary.energy, &b.solver.energy, &b.parts, g, floor)
+                {
                     break Err(crate::isph::StepError::BlowUp { t: t + rep.dt, what });
                 }
                 t += rep.dt;

@@ -102,17 +102,11 @@ impl Solver {
             }
             let c = centres[b];
             let (nl, unknown_of, pos, owner) = (&self.nl, &self.ws.unknown_of, &parts.pos, &parts.wall_owner);
-            let support = &self.ws.supported;
             let am = &mut self.ws.added;
             am.rhs.resize(nu, 0.0);
             am.rhs.par_iter_mut().enumerate().for_each(|(r, out)| {
                 let i = unknown_of[r] as usize;
                 let mut s = 0.0;
-                if !support.get(i).copied().unwrap_or(true) {
-                    // The row sees the body as still (`pressure::ROW_SUPPORT`).
-                    *out = 0.0;
-                    return;
-                }
                 for q in nl.of(i) {
                     let j = q.j as usize;
                     if j < nf || owner[j - nf] != Owner::Body(b as u32) {

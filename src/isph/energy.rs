@@ -243,7 +243,7 @@ pub fn potential_floor(parts: &crate::particles::Particles, cfg: &super::SolverC
 /// pressure solves, kept its speeds below the 100 m/s limit while its kinetic energy went from
 /// 519 to 1.1e5 J/m in one step (the bound: 1.05e5) and 1 658 of its particles left the tank.
 pub fn runaway(
-    totals: &SoFar,
+    totals: &EnergyTotals,
     now: &EnergyStep,
     parts: &crate::particles::Particles,
     g: [f64; 2],
@@ -254,7 +254,7 @@ pub fn runaway(
     let nf = parts.nf;
     // In order, so the verdict does not depend on the thread count.
     let fallen: f64 = parts.pos[..nf].iter().map(|r| (low + (g[0] * r[0] + g[1] * r[1])).max(0.0)).sum::<f64>() * m;
-    let given = (totals.fluid_initial - m * nf as f64 * low) + (-totals.to_bodies).max(0.0) + fallen;
+    let given = (totals.fluid_initial - m * nf as f64 * low) + (-totals.sums.to_bodies).max(0.0) + fallen;
     (now.ke > given.max(0.0) && now.ke > 0.0).then(|| {
         format!(
             "the fluid's kinetic energy {:.4e} J/m is more than all it could have been given, \
@@ -263,12 +263,6 @@ pub fn runaway(
             now.ke
         )
     })
-}
-
-/// What [`runaway`] needs of the run's totals.
-pub struct SoFar {
-    pub fluid_initial: f64,
-    pub to_bodies: f64,
 }
 
 #[cfg(test)]
