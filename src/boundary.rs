@@ -5,7 +5,7 @@
 //! full kernel support. Rows are extended past the edge ends and clipped to the solid, which
 //! fills the corners; candidates closer than dx/2 to an accepted particle are dropped.
 
-use crate::scene::geometry::{in_polygon, Edge, SolidGeometry};
+use crate::scene::geometry::{dist_segment, in_polygon, Edge, SolidGeometry};
 use crate::scene::{Region, P2};
 use std::collections::HashMap;
 
@@ -87,6 +87,20 @@ pub fn sample_walls(
 
 /// Fluid particles on a square lattice of spacing dx filling `regions`, dropping those within
 /// 0.45·dx of (or inside) any of `solids` and any of the `bodies` polygons.
+/// Whether `p` lies in `region` at least `inset` from its outline.
+pub fn in_region(region: &Region, p: [f64; 2], inset: f64) -> bool {
+    match region {
+        Region::Rectangle { min, max } => {
+            p[0] >= min.0 + inset && p[0] <= max.0 - inset && p[1] >= min.1 + inset && p[1] <= max.1 - inset
+        }
+        Region::Polygon { points } => {
+            let poly: Vec<[f64; 2]> = points.iter().map(|q| [q.0, q.1]).collect();
+            in_polygon(&poly, p)
+                && (0..poly.len()).all(|k| dist_segment(poly[k], poly[(k + 1) % poly.len()], p) >= inset)
+        }
+    }
+}
+
 pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec<[f64; 2]> {
     let mut out = vec![];
     let mut spacing = Spacing::new(0.5 * dx);

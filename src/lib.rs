@@ -4,12 +4,13 @@
 //! Floors, from the top down; a module uses only those below it:
 //! - [`sim`]: the time loop (scene → particles and bodies → steps → probes → output);
 //! - [`isph`]: the step's stages; [`bodies`]: the Rapier world;
-//! - [`neighbours`], [`boundary`], [`probes`], [`output`], [`compare`], [`plot`];
+//! - [`neighbours`], [`boundary`], [`gap_fill`], [`probes`], [`output`], [`compare`], [`plot`];
 //! - [`scene`], [`linsolve`], [`particles`], [`rheology`], [`kernel`].
 
 pub mod bodies;
 pub mod boundary;
 pub mod compare;
+pub mod gap_fill;
 pub mod isph;
 pub mod kernel;
 pub mod linsolve;

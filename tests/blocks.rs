@@ -206,3 +206,27 @@ fn implicit_coupling_survives_a_block_squeezed_against_a_wall() {
     assert!(held > 0, "the gap rows were never held: the guard is not what this run tests");
     assert!(am.abs() < 80.0, "added mass {am} kg/m");
 }
+
+/// The submarine block's vertical front (x = 0.51 m) lies 1.33 dx from the lattice's nearest
+/// column at dx = 0.036; left that way, the column reads as free surface and the block slides
+/// unloaded for its first 0.03 s. With the gap filled (the default) the water presses on the
+/// front from the first step: about the hydrostatic ρg(0.51² − 0.01²)/2 = 1.28 kN/m on the
+/// front face, less what the block's start takes off.
+#[test]
+fn submarine_block_is_loaded_from_its_first_step() {
+    let front = |set: &[&str]| {
+        let out =
+            run_ok(&scene("heinrich_submarine.ron", set, Some(0.036), Some(0.02)), &format!("loaded{}", set.len()));
+        let s = summary(&out);
+        let filled = s["particles"]["gap_filled"].as_u64().unwrap();
+        let fp = column(&out.join("bodies.csv"), "fp_x");
+        (filled, fp[1])
+    };
+    let hydrostatic = 1000.0 * 9.81 * (0.51f64.powi(2) - 0.01f64.powi(2)) / 2.0;
+    let (filled, fp) = front(&[]);
+    let (bare, fp_bare) = front(&["fill_gaps=false"]);
+    eprintln!("first load on the block: fp_x {fp:.1} N/m with {filled} particles added, {fp_bare:.1} N/m on the bare lattice ({bare}); hydrostatic on the front {hydrostatic:.0}");
+    assert_eq!(bare, 0);
+    assert!(filled > 0);
+    assert!(fp < -0.6 * hydrostatic, "fp_x {fp} N/m against −{hydrostatic:.0}");
+}

@@ -287,3 +287,23 @@ fn still_water_with_wall_gap_does_not_climb() {
     let vmax = summary(&out)["final"]["max_speed"].as_f64().unwrap();
     assert!(vmax < 0.1, "max speed {vmax} m/s");
 }
+
+/// A droplet that has fallen out of the container does not set the step: one particle starts
+/// beside a still tank (under a shelf that widens the scene) and falls past its floor for
+/// 1.5 s, to 15 m/s, which would hold the CFL step to 6e-4 s; the tank's water, at rest,
+/// allows dt_max = 4e-3 s throughout.
+#[test]
+fn a_droplet_falling_out_of_the_container_does_not_set_the_step() {
+    let text = "Scene(name: \"drop_out\", dx: 0.02, end_time: 1.5,
+        regions: [Rectangle(min: (0.0, 0.0), max: (0.4, 0.2)), Rectangle(min: (0.7, 0.3), max: (0.72, 0.32))],
+        solids: [(name: \"tank\", shape: Polyline(points: [(0.0, 0.5), (0.0, 0.0), (0.4, 0.0), (0.4, 0.5)])),
+                 (name: \"shelf\", shape: Polygon(points: [(0.9, 0.45), (1.0, 0.45), (1.0, 0.5), (0.9, 0.5)]))])";
+    let loaded = scene_text("drop_out", text);
+    let out = run_ok(&loaded, "drop_out");
+    let s = summary(&out);
+    let steps = s["steps"].as_u64().unwrap();
+    let vmax = s["final"]["max_speed"].as_f64().unwrap();
+    eprintln!("{steps} steps, the droplet at {vmax:.2} m/s");
+    assert!(vmax > 14.0, "the droplet fell at only {vmax} m/s");
+    assert!(steps <= 400, "{steps} steps for 1.5 s: the droplet set the step");
+}

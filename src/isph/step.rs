@@ -44,10 +44,38 @@ impl Solver {
     /// viscous limit is the Newtonian one here; a non-Newtonian fluid's is applied once its
     /// viscosity field of the step is known (`Solver::viscous_dt`), and an implicit viscous
     /// step has none.
+    ///
+    /// A droplet that has fallen out of the container takes no part in V_max: it is isolated
+    /// (a ballistic particle without neighbours), beyond every boundary particle in the
+    /// direction of gravity by more than a kernel support, and moving that way, so nothing can
+    /// meet it again, while its speed grows without bound (one falling out of the Python
+    /// tests' splash scene took dt to 1.8e-4 s).
     pub fn choose_dt(&self, parts: &Particles, body_speed: f64) -> (f64, &'static str) {
         let nf = parts.nf;
-        let vmax = parts.vel[..nf].par_iter().map(|u| u[0] * u[0] + u[1] * u[1]).reduce(|| 0.0, f64::max).sqrt();
         let c = &self.cfg;
+        let gn = (c.gravity[0] * c.gravity[0] + c.gravity[1] * c.gravity[1]).sqrt();
+        let down = if gn > 0.0 { [c.gravity[0] / gn, c.gravity[1] / gn] } else { [0.0, 0.0] };
+        let lowest =
+            parts.pos[nf..].par_iter().map(|r| r[0] * down[0] + r[1] * down[1]).reduce(|| f64::NEG_INFINITY, f64::max);
+        let beyond = lowest + c.kernel.support();
+        let (pos, flag) = (&parts.pos, &parts.flag);
+        let vmax = parts.vel[..nf]
+            .par_iter()
+            .enumerate()
+            .map(|(i, u)| {
+                let fallen = gn > 0.0
+                    && nf < pos.len()
+                    && flag[i] == SurfaceFlag::Isolated
+                    && pos[i][0] * down[0] + pos[i][1] * down[1] > beyond
+                    && u[0] * down[0] + u[1] * down[1] >= 0.0;
+                if fallen {
+                    0.0
+                } else {
+                    u[0] * u[0] + u[1] * u[1]
+                }
+            })
+            .reduce(|| 0.0, f64::max)
+            .sqrt();
         let h = c.kernel.h;
         let nu = if c.rheology == Rheology::Newtonian && !c.implicit_viscosity { c.mu / c.rho0 } else { 0.0 };
         let mut best = (c.time.dt_max, "dt_max");

@@ -10,6 +10,11 @@ pub struct Counts {
     pub fluid: usize,
     pub wall: usize,
     pub body: usize,
+    /// Fluid particles added in the lattice's gaps at solid faces (`fill_gaps`), counted in
+    /// `fluid`.
+    pub gap_filled: usize,
+    /// Fluid particles the gap fill's relaxation moved (the added ones included).
+    pub gap_relaxed: usize,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

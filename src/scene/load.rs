@@ -157,6 +157,7 @@ pub fn load_scene_text(
 /// The scene goes through a JSON value tree so that every field (defaults included) has a
 /// path; the value is read as a JSON literal (number, bool, null, string) and otherwise as a
 /// string, then the whole tree is deserialised again, so type errors are reported as such.
+/// Optional fields also take RON's `Some(x)` and `None`.
 /// Array elements are addressed by index (`output.gauges.0.x`).
 pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, SceneError> {
     let mut tree = serde_json::to_value(scene).expect("a scene always serialises");
@@ -165,6 +166,8 @@ pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, S
         let (key, value) = a.split_once('=').ok_or_else(|| oerr("expected key.path=value".into()))?;
         let key = key.trim();
         let value = value.trim();
+        // An optional field is written as in a scene file, `Some(x)` or `None`, or as x / null.
+        let value = value.strip_prefix("Some(").and_then(|v| v.strip_suffix(')')).map_or(value, str::trim);
         let parsed = match ron_variant(value) {
             Some(v) => v.map_err(|e| oerr(format!("`{value}` is not a RON value: {e}")))?,
             None => serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string())),
@@ -211,6 +214,8 @@ pub fn apply_overrides(scene: &Scene, assignments: &[String]) -> Result<Scene, S
                 "`{key}` is a struct or list, not a scalar field (an enum variant with fields is written `Name(field: value, ...)`)"
             )));
         }
+        // `None` empties an optional field; a text field keeps it as text.
+        let parsed = if value == "None" && !node.is_string() { serde_json::Value::Null } else { parsed };
         // Numbers are accepted for numeric fields whether written as 140 or 140.0.
         *node = parsed;
     }
@@ -300,5 +305,19 @@ mod tests {
         assert!(e.contains("ut") && !e.contains("dx=0.02"), "{e}");
         let e = set(&["block.motion=LnCosh(a0: 4.0,"]).unwrap_err().to_string();
         assert!(e.contains("block.motion"), "{e}");
+    }
+
+    #[test]
+    fn set_takes_some_and_none_for_an_optional_field() {
+        let s = parse_scene("Scene(name: \"x\")", Path::new("s.ron")).unwrap();
+        let set = |a: &str| apply_overrides(&s, &[a.to_string()]);
+        assert_eq!(set("modified.pressure_floor=None").unwrap().modified.pressure_floor, None);
+        assert_eq!(set("modified.pressure_floor=null").unwrap().modified.pressure_floor, None);
+        assert_eq!(set("modified.pressure_floor=Some(-500.0)").unwrap().modified.pressure_floor, Some(-500.0));
+        assert_eq!(set("modified.pressure_floor=-500").unwrap().modified.pressure_floor, Some(-500.0));
+        assert_eq!(set("still_water_level=Some(0.5)").unwrap().still_water_level, Some(0.5));
+        // A text field keeps the word.
+        assert_eq!(set("name=None").unwrap().name, "None");
+        assert!(set("modified.pressure_floor=Some(x)").is_err());
     }
 }

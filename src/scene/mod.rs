@@ -56,6 +56,10 @@ pub struct Scene {
     pub output: OutputOptions,
     /// Layers of boundary particles; default: enough to fill the kernel support.
     pub wall_layers: Option<usize>,
+    /// Close the gaps the fluid lattice leaves at solid faces that lie between its lines
+    /// (`gap_fill`): particles are added dx/2 off such faces and relaxed with their
+    /// neighbours. false: the bare lattice, as before.
+    pub fill_gaps: bool,
 }
 
 impl Default for Scene {
@@ -85,6 +89,7 @@ impl Default for Scene {
             coupling: CouplingOptions::default(),
             output: OutputOptions::default(),
             wall_layers: None,
+            fill_gaps: true,
         }
     }
 }

@@ -2,7 +2,8 @@
 
 use super::coupling::RapierCoupling;
 use crate::bodies::{BlockDesc, Bodies, MotionDesc, SlideLaw, SolidDesc};
-use crate::boundary::{fill_fluid, sample_walls, Spacing, WallSample};
+use crate::boundary::{fill_fluid, in_region, sample_walls, Spacing, WallSample};
+use crate::gap_fill::{fill_gaps, GapFill};
 use crate::isph::{Solver, SolverConfig};
 use crate::kernel::Kernel;
 use crate::neighbours::Periodic;
@@ -91,24 +92,25 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
     if let Some(g) = &block_geom {
         obstacles.push(g);
     }
-    let fluid = fill_fluid(&s.regions, dx, &obstacles);
+    let mut fluid = fill_fluid(&s.regions, dx, &obstacles);
     if fluid.is_empty() && s.block.is_none() {
         return Err(BuildError::Empty(s.name.clone()));
     }
     let mut spacing = Spacing::new(0.5 * dx);
     let mut walls: Vec<(WallSample, Owner)> = vec![];
-    let mut solid_walls = vec![];
+    let mut wall_ranges = vec![];
     for (k, g) in geoms.iter().enumerate() {
         let start = walls.len();
         let others: Vec<&SolidGeometry> = geoms.iter().collect();
         // A row particle is kept if it lies inside any solid, so walls that meet join up.
         let ws = sample_walls(&g.edges, |p| others.iter().any(|o| o.contains(p, 0.0)), dx, layers, &mut spacing);
         walls.extend(ws.into_iter().map(|w| (w, Owner::Solid(k as u32))));
-        solid_walls.push(((start + fluid.len()) as u32..(walls.len() + fluid.len()) as u32).collect());
+        wall_ranges.push(start..walls.len());
     }
     // Along a periodic direction the rows must cover the period exactly once: images beyond it
     // would be counted twice through the minimum-image search.
     let in_period = |x: f64, p: Option<(f64, f64)>| p.is_none_or(|(lo, hi)| x >= lo && x < hi);
+    let periodic = s.periodic_x.is_some() || s.periodic_y.is_some();
     walls.retain(|w| in_period(w.0.pos[0], s.periodic_x) && in_period(w.0.pos[1], s.periodic_y));
     let n_fixed = walls.len();
     // Body particles are sampled on their own: they move, so they never merge with walls.
@@ -117,6 +119,32 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
         let ws = sample_walls(&g.edges, |p| in_convex(poly, p, 0.0), dx, layers, &mut sp);
         walls.extend(ws.into_iter().map(|w| (w, Owner::Body(0))));
     }
+    // A periodic scene's walls were trimmed to the period (their ranges below would shift),
+    // and its lattice tiles the period exactly: no gap fill there.
+    let gaps = if s.fill_gaps && !periodic && !fluid.is_empty() {
+        let wall_pos: Vec<[f64; 2]> = walls.iter().map(|w| w.0.pos).collect();
+        // Clear of the regions' outlines as the lattice is (its points are dx/2 inside), so
+        // that nothing is added above the free surface.
+        let may_hold = |p: [f64; 2]| {
+            s.regions.iter().any(|r| in_region(r, p, 0.45 * dx)) && !obstacles.iter().any(|g| g.contains(p, -0.45 * dx))
+        };
+        fill_gaps(&mut fluid, &wall_pos, &obstacles, may_hold, dx, s.h_factor * dx)
+    } else {
+        GapFill::default()
+    };
+    let solid_walls: Vec<Vec<u32>> = if periodic {
+        // Trimmed walls: find each solid's particles by owner.
+        (0..geoms.len())
+            .map(|k| {
+                (0..n_fixed)
+                    .filter(|&i| walls[i].1 == Owner::Solid(k as u32))
+                    .map(|i| (i + fluid.len()) as u32)
+                    .collect()
+            })
+            .collect()
+    } else {
+        wall_ranges.iter().map(|r| ((r.start + fluid.len()) as u32..(r.end + fluid.len()) as u32).collect()).collect()
+    };
 
     let nf = fluid.len();
     let rho0 = s.fluid.density;
@@ -218,7 +246,13 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
     }
     let still_water =
         s.still_water_level.unwrap_or_else(|| fluid.iter().map(|p| p[1]).fold(f64::MIN, f64::max) + 0.5 * dx);
-    let counts = Counts { fluid: nf, wall: n_fixed, body: walls.len() - n_fixed };
+    let counts = Counts {
+        fluid: nf,
+        wall: n_fixed,
+        body: walls.len() - n_fixed,
+        gap_filled: gaps.inserted,
+        gap_relaxed: gaps.relaxed,
+    };
     let solver = Solver::new(solver_config(s));
     Ok(Built {
         parts,
