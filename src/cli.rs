@@ -250,17 +250,17 @@ pub fn main() -> anyhow::Result<i32> {
             let sc = &loaded.scene;
             let e = &loaded.estimate;
             println!(
-                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid ({} of them added in gaps at faces), {} wall, {} body particles (estimated {:.0} before sampling, limit {}) · end time {} s",
+                "{}: ok · scheme {:?} · dx {} m · h {:.6} m · {} fluid, {} wall, {} body particles (estimated {:.0} before sampling, limit {}) · {} fluid particles added in gaps at faces · end time {} s",
                 s.scene.display(),
                 sc.scheme,
                 sc.dx,
                 sc.dx * sc.h_factor,
                 b.counts.fluid,
-                b.counts.gap_filled,
                 b.counts.wall,
                 b.counts.body,
                 e.total(),
                 s.max_particles,
+                b.counts.gap_filled,
                 sc.end_time
             );
             Ok(0)

@@ -16,9 +16,11 @@
 //! 2. **Relax** the inserted particles and the fluid within [`REACH`]·dx of them: Jacobi
 //!    iterations of the shifting displacement used as a packing (Lind et al. 2012; Colagrossi
 //!    et al. 2012, "particle packing"), δr_i = −β h² ∇C_i with ∇C_i = Σ_j V_j ∇W_ij over fluid
-//!    and wall particles, capped at [`STEP_CAP`]·dx an iteration. Walls and all other fluid stay
-//!    where they are, as do particles near the free surface (C_i below [`SURFACE_C`] of a full
-//!    lattice's C), which the packing would push out of the water.
+//!    and wall particles, capped at [`STEP_CAP`]·dx an iteration, with the Wendland C2 kernel
+//!    whatever the scene's (the cubic spline's repulsion fades below 2h/3 and left pairs
+//!    0.69 dx apart). Walls and all other fluid stay where they are, as do particles near the
+//!    free surface (within a support of one whose C is below [`SURFACE_C`] of a full lattice's),
+//!    which the packing would push out of the water.
 //!
 //! A scene whose faces are all aligned with the lattice gets no insertion and is left exactly as
 //! the lattice made it.

@@ -105,8 +105,9 @@ class Scene:
 
     def check(self) -> dict[str, int]:
         """Builds particles and bodies without running (``slidewave check``); returns the
-        counts ``fluid``, ``wall``, ``body``. Raises SlidewaveError if the scene cannot be
-        built."""
+        counts ``fluid``, ``wall``, ``body`` and ``gap_filled`` (the fluid particles, counted in
+        ``fluid``, added in the lattice's gaps at solid faces). Raises SlidewaveError if the
+        scene cannot be built."""
         return dict(self._native.check())
 
     def run(

@@ -83,6 +83,7 @@ impl Scene {
         d.set_item("fluid", b.counts.fluid)?;
         d.set_item("wall", b.counts.wall)?;
         d.set_item("body", b.counts.body)?;
+        d.set_item("gap_filled", b.counts.gap_filled)?;
         Ok(d)
     }
 

@@ -97,3 +97,5 @@ def test_check_counts_equal_the_cli(tiny, cli):
     m = re.search(r"(\d+) fluid, (\d+) wall, (\d+) body particles", out)
     assert m, out
     assert (counts["fluid"], counts["wall"], counts["body"]) == tuple(map(int, m.groups()))
+    added = re.search(r"(\d+) fluid particles added in gaps at faces", out)
+    assert added and counts["gap_filled"] == int(added.group(1)), out
