@@ -51,6 +51,19 @@ impl Spacing {
     }
 }
 
+/// An edge's unit tangent, and the number and length of the segments its rows of particles
+/// take, about dx each and an exact fraction of the edge, so that edges meet cleanly. None for
+/// an edge of zero length.
+pub fn edge_rows(e: &Edge, dx: f64) -> Option<([f64; 2], i64, f64)> {
+    let ex = [e.b[0] - e.a[0], e.b[1] - e.a[1]];
+    let len = (ex[0] * ex[0] + ex[1] * ex[1]).sqrt();
+    if len == 0.0 {
+        return None;
+    }
+    let nseg = (len / dx).round().max(1.0) as i64;
+    Some(([ex[0] / len, ex[1] / len], nseg, len / nseg as f64))
+}
+
 /// Samples `layers` rows of particles under each edge of a solid, clipped by `inside`.
 pub fn sample_walls(
     edges: &[Edge],
@@ -61,15 +74,7 @@ pub fn sample_walls(
 ) -> Vec<WallSample> {
     let mut out = vec![];
     for e in edges {
-        let ex = [e.b[0] - e.a[0], e.b[1] - e.a[1]];
-        let len = (ex[0] * ex[0] + ex[1] * ex[1]).sqrt();
-        if len == 0.0 {
-            continue;
-        }
-        let t = [ex[0] / len, ex[1] / len];
-        // Keep the particles an exact fraction of the edge apart, so edges meet cleanly.
-        let nseg = (len / dx).round().max(1.0) as i64;
-        let ds = len / nseg as f64;
+        let Some((t, nseg, ds)) = edge_rows(e, dx) else { continue };
         let ext = layers as i64 + 1;
         for k in 0..layers {
             let depth = (k as f64 + 0.5) * dx;

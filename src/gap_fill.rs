@@ -25,6 +25,7 @@
 //! A scene whose faces are all aligned with the lattice gets no insertion and is left exactly as
 //! the lattice made it.
 
+use crate::boundary::edge_rows;
 use crate::kernel::{Kernel, KernelKind};
 use crate::scene::geometry::SolidGeometry;
 use rayon::prelude::*;
@@ -95,14 +96,7 @@ fn face_points(faces: &[&SolidGeometry], dx: f64) -> Vec<[f64; 2]> {
     let mut out = vec![];
     for g in faces {
         for e in &g.edges {
-            let ex = [e.b[0] - e.a[0], e.b[1] - e.a[1]];
-            let len = (ex[0] * ex[0] + ex[1] * ex[1]).sqrt();
-            if len == 0.0 {
-                continue;
-            }
-            let t = [ex[0] / len, ex[1] / len];
-            let nseg = (len / dx).round().max(1.0) as i64;
-            let ds = len / nseg as f64;
+            let Some((t, nseg, ds)) = edge_rows(e, dx) else { continue };
             for m in 0..nseg {
                 let s = (m as f64 + 0.5) * ds;
                 out.push([e.a[0] + s * t[0] + 0.5 * dx * e.n[0], e.a[1] + s * t[1] + 0.5 * dx * e.n[1]]);
