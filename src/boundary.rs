@@ -103,6 +103,7 @@ pub fn in_region(region: &Region, p: [f64; 2], inset: f64) -> bool {
             in_polygon(&poly, p)
                 && (0..poly.len()).all(|k| dist_segment(poly[k], poly[(k + 1) % poly.len()], p) >= inset)
         }
+        Region::Circle { center, radius } => (p[0] - center.0).hypot(p[1] - center.1) <= radius - inset,
     }
 }
 
@@ -122,6 +123,9 @@ pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec
                     Some(points.iter().map(|p| [p.0, p.1]).collect()),
                 )
             }
+            Region::Circle { center, radius } => {
+                ((center.0 - radius, center.1 - radius), (center.0 + radius, center.1 + radius), None)
+            }
         };
         let nx = ((max.0 - min.0) / dx).round() as i64;
         let ny = ((max.1 - min.1) / dx).round() as i64;
@@ -132,6 +136,9 @@ pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec
                     if !in_polygon(poly, p) {
                         continue;
                     }
+                }
+                if matches!(r, Region::Circle { .. }) && !in_region(r, p, 0.0) {
+                    continue;
                 }
                 if keep(p) && spacing.try_insert(p) {
                     out.push(p);

@@ -19,6 +19,7 @@ pub mod output;
 pub mod particles;
 pub mod plot;
 pub mod probes;
+pub mod reference;
 pub mod rheology;
 pub mod scene;
 pub mod sim;

@@ -125,6 +125,57 @@ pub fn pressure_at(parts: &Particles, k: &Kernel, x: [f64; 2]) -> Option<f64> {
     (den > 0.0).then(|| num / den)
 }
 
+/// The fluid's shape as an ellipse of the same second moments: centroid x_c, and the
+/// semi-axes a ≥ b and the angle of a from the eigen-decomposition of the covariance
+/// C = ⟨(x − x_c)(x − x_c)ᵀ⟩ over the fluid particles (equal masses). A uniform ellipse of
+/// semi-axes a, b has eigenvalues a²/4 and b²/4, so a = 2√λ₁, b = 2√λ₂. The particles' own
+/// cells add (dx·s)²/12 to each eigenvalue, s the cell's stretch: 2e-4 of a² at Monaghan's
+/// drop's end (dx = R/40), left uncorrected. `half_span` is half the particles' extent in x
+/// and y, which lags a semi-axis by about half a (stretched) spacing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FluidEllipse {
+    pub centre: [f64; 2],
+    pub semi_major: f64,
+    pub semi_minor: f64,
+    /// Angle of the major axis from +x (rad), in (−π/2, π/2].
+    pub angle: f64,
+    pub half_span: [f64; 2],
+}
+
+pub fn fluid_ellipse(parts: &Particles) -> Option<FluidEllipse> {
+    let nf = parts.nf;
+    if nf == 0 {
+        return None;
+    }
+    let n = nf as f64;
+    let pos = &parts.pos[..nf];
+    let c = pos.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0], a[1] + p[1]]);
+    let c = [c[0] / n, c[1] / n];
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in pos {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+        for d in 0..2 {
+            lo[d] = lo[d].min(p[d]);
+            hi[d] = hi[d].max(p[d]);
+        }
+    }
+    let (sxx, syy, sxy) = (sxx / n, syy / n, sxy / n);
+    let mean = 0.5 * (sxx + syy);
+    let r = (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt();
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    Some(FluidEllipse {
+        centre: c,
+        semi_major: 2.0 * (mean + r).sqrt(),
+        semi_minor: 2.0 * (mean - r).max(0.0).sqrt(),
+        angle,
+        half_span: [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])],
+    })
+}
+
 /// Run-up on a boundary: the highest y of a fluid particle within 1.5·dx of any of the given
 /// boundary particles (those of one solid). The solid's particles are binned in cells of
 /// 1.5·dx, so a fluid particle is tested against the 3×3 cells around it, and particles
@@ -272,5 +323,29 @@ mod tests {
         assert!((f - (tip + 0.5 * dx)).abs() < 1e-9, "front {f}, film tip {tip}");
         let (f, _) = front_and_column(&parts, dx, h, &FrontProbe::default(), None, &mut s);
         assert!((f - 0.2).abs() < 1e-9, "without wetting the front stops at the first gap: {f}");
+    }
+
+    /// A lattice cut to a rotated ellipse (a = 1.5, b = 0.6, 0.4 rad, dx = 0.01) reads back
+    /// its semi-axes within 0.1 % and its angle within 1e-3 rad.
+    #[test]
+    fn ellipse_of_a_lattice_ellipse() {
+        let (a, b, th, dx) = (1.5f64, 0.6, 0.4f64, 0.01);
+        let mut pos = vec![];
+        let n = (a / dx).ceil() as i64 + 1;
+        for j in -n..=n {
+            for i in -n..=n {
+                let (x, y) = (i as f64 * dx, j as f64 * dx);
+                let (u, v) = (x * th.cos() + y * th.sin(), -x * th.sin() + y * th.cos());
+                if (u / a).powi(2) + (v / b).powi(2) <= 1.0 {
+                    pos.push([x + 3.0, y - 1.0]);
+                }
+            }
+        }
+        let nf = pos.len();
+        let parts = Particles { nf, pos, ..Default::default() };
+        let e = fluid_ellipse(&parts).unwrap();
+        assert!((e.semi_major / a - 1.0).abs() < 1e-3 && (e.semi_minor / b - 1.0).abs() < 1e-3, "{e:?}");
+        assert!((e.angle - th).abs() < 1e-3 && (e.centre[0] - 3.0).abs() < 1e-9 && (e.centre[1] + 1.0).abs() < 1e-9, "{e:?}");
+        assert!(fluid_ellipse(&Particles::default()).is_none());
     }
 }

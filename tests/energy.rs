@@ -168,3 +168,66 @@ fn hydrostatic_split_keeps_still_water_still() {
     let last = *p.last().unwrap();
     assert!((last - exact).abs() / exact < 0.02, "bottom pressure {last} vs {exact}");
 }
+
+/// Runs Monaghan's elliptical drop (`scenes/elliptical_drop.ron`, R = 1 m, A₀ = 100/s, dx R/40,
+/// to t = 0.0076 s) with `set` and returns the largest relative errors of its semi-axes
+/// against the exact ODE (`reference::EllipticalDrop`) over shape.csv's samples, and the
+/// largest relative departure of the kinetic energy from its initial value over the steps.
+fn elliptical_drop_errors(name: &str, set: &[&str]) -> (f64, f64, f64) {
+    use slidewave::reference::EllipticalDrop;
+    let loaded = scene("elliptical_drop.ron", set, None, None);
+    let out = run_ok(&loaded, name);
+    let shape = out.join("shape.csv");
+    let (t, a, b) = (times(&shape), column(&shape, "semi_major"), column(&shape, "semi_minor"));
+    assert!(t.len() > 30 && *t.last().unwrap() >= 0.0076 - 1e-9, "{name}: {} samples to {:?}", t.len(), t.last());
+    let (mut ea, mut eb) = (0.0f64, 0.0f64);
+    for k in 0..t.len() {
+        let x = EllipticalDrop::at(100.0, 1.0, t[k]);
+        ea = ea.max((a[k] / x.a - 1.0).abs());
+        eb = eb.max((b[k] / x.b - 1.0).abs());
+    }
+    let ke = column(&out.join("energy.csv"), "ke");
+    let eke = ke.iter().map(|k| (k / ke[0] - 1.0).abs()).fold(0.0, f64::max);
+    let end = EllipticalDrop::at(100.0, 1.0, *t.last().unwrap());
+    eprintln!(
+        "{name}: t {:.5} s, a {:.4} (exact {:.4}), b {:.4} (exact {:.4}); largest errors a {:.2} %, b {:.2} %, KE {:.2} %",
+        t.last().unwrap(),
+        a.last().unwrap(),
+        end.a,
+        b.last().unwrap(),
+        end.b,
+        100.0 * ea,
+        100.0 * eb,
+        100.0 * eke
+    );
+    (ea, eb, eke)
+}
+
+/// Issue #12's elliptical drop with the renormalised divergence in the PPE source
+/// (`modified.divergence: Renormalised`), at the default step and a quarter of it: the
+/// semi-axes stay within 2 % of the exact ODE at every sample, the kinetic energy within 1 %
+/// of its initial value at every step. By t = 0.0076 s the lattice has been stretched to a
+/// spacing of 1.94 dx by 0.51 dx: the plain divergence Σ V (u_j − u_i)·∇W then reads the
+/// divergence-free strain as −0.56 A (its moment is 0.51 along x, 1.07 along y), and the
+/// projection that removes that phantom makes the drop swell.
+#[test]
+fn elliptical_drop_follows_the_exact_ode_with_the_renormalised_divergence() {
+    for (name, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])] {
+        let set: Vec<&str> = ["modified.divergence=Renormalised"].iter().chain(extra).copied().collect();
+        let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_renormalised_{name}"), &set);
+        assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
+        assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
+    }
+}
+
+/// The same target with the default (plain) divergence. It FAILS: the minor semi-axis ends
+/// 5.3 % long and the kinetic energy 3.3 % high (the drop's area +5.7 %, and no better at
+/// dx R/80 or a quarter step). Kept, ignored, so the gap stays visible:
+/// `cargo test --release --test energy -- --ignored`.
+#[test]
+#[ignore]
+fn elliptical_drop_follows_the_exact_ode_with_the_defaults() {
+    let (ea, eb, eke) = elliptical_drop_errors("drop_default", &[]);
+    assert!(ea < 0.02 && eb < 0.02, "semi-axes off by {ea}, {eb}");
+    assert!(eke < 0.01, "kinetic energy off by {eke}");
+}

@@ -58,8 +58,11 @@ impl Solver {
             density_coefficient(self.cfg.modified.density_invariance, self.cfg.modified.density_invariance_dt, dt);
         let films = self.cfg.modified.density_invariance_in_films;
         let inv_m0 = self.gradient_scale();
+        let renormalised = self.cfg.modified.divergence == crate::scene::Divergence::Renormalised
+            && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
         let nl = &self.nl;
         let us = &self.ws.u_star;
+        let lmat = &self.ws.lmat;
         let (vel, wacc, flag) = (&parts.vel, &parts.wall_acc, &parts.flag);
         let off = self.solve_wall_offset();
         let mut rhs = std::mem::take(&mut self.ws.rhs);
@@ -70,6 +73,8 @@ impl Solver {
             |(i, ((b, ds), carry))| {
                 let ui = us[i];
                 let (mut div, mut rho_sum, mut interior) = (0.0, 0.0, false);
+                // T_ab = Σ_j V_j (u_j − u_i)_a ∂_b W_ij, for the renormalised divergence.
+                let mut t = [0.0; 4];
                 // The walls' term with and without the bodies' acceleration, and the row's
                 // Laplacian weight from fluid and from walls, for `ROW_SUPPORT`.
                 let (mut wall_a, mut wall_0, mut a_fluid, mut a_wall) = (0.0, 0.0, 0.0, 0.0);
@@ -80,7 +85,12 @@ impl Solver {
                     let g = [inv_m0 * g0[0], inv_m0 * g0[1]];
                     rho_sum += m * p.w;
                     let uj = if j < nf { us[j] } else { vel[j] };
-                    div += v * ((uj[0] - ui[0]) * g[0] + (uj[1] - ui[1]) * g[1]);
+                    let du = [uj[0] - ui[0], uj[1] - ui[1]];
+                    div += v * (du[0] * g[0] + du[1] * g[1]);
+                    t[0] += v * du[0] * g[0];
+                    t[1] += v * du[0] * g[1];
+                    t[2] += v * du[1] * g[0];
+                    t[3] += v * du[1] * g[1];
                     if j == i {
                         continue;
                     }
@@ -97,6 +107,11 @@ impl Solver {
                     } else {
                         a_fluid += aij;
                     }
+                }
+                if renormalised {
+                    // ∂u_a/∂x_b = Σ_c L_bc T_ac, so ∇·u = Σ_a Σ_c L_ac T_ac.
+                    let l = lmat[i];
+                    div = l[0] * t[0] + l[1] * t[1] + l[2] * t[2] + l[3] * t[3];
                 }
                 *carry = a_fluid >= super::pressure::ROW_SUPPORT * (a_fluid + a_wall);
                 let wall = if *carry || !off.with_acceleration() { wall_a } else { wall_0 };

@@ -149,6 +149,13 @@ fn region_points(r: &Region) -> Vec<P2> {
     match r {
         Region::Rectangle { min, max } => vec![*min, (max.0, min.1), *max, (min.0, max.1)],
         Region::Polygon { points } => points.clone(),
+        // The inscribed 64-gon: its area is within 0.2 % of the disc's.
+        Region::Circle { center, radius } => (0..64)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 64.0;
+                (center.0 + radius * t.cos(), center.1 + radius * t.sin())
+            })
+            .collect(),
     }
 }
 
@@ -170,6 +177,10 @@ pub fn check_domain(s: &Scene, limits: &Limits, out: &mut Vec<Problem>) -> Optio
             }
             Region::Polygon { points } => {
                 points.iter().enumerate().for_each(|(k, p)| point(&mut coord, format!("regions.{i}.points.{k}"), *p))
+            }
+            Region::Circle { center, radius } => {
+                point(&mut coord, format!("regions.{i}.center"), *center);
+                coord(format!("regions.{i}.radius"), *radius);
             }
         }
     }

@@ -174,6 +174,11 @@ pub enum Region {
     Polygon {
         points: Vec<P2>,
     },
+    /// A disc: the lattice points within `radius` of `center`.
+    Circle {
+        center: P2,
+        radius: f64,
+    },
 }
 
 /// A fixed solid. Its shape feeds both Rapier colliders and the fluid's wall particles.
@@ -265,6 +270,12 @@ pub enum InitialVelocity {
         u0: f64,
         l: f64,
     },
+    /// Pure strain about `center`: u = a0 (x − x_c), v = −a0 (y − y_c), the initial field of
+    /// Monaghan's (1994) elliptical drop.
+    Strain {
+        a0: f64,
+        center: P2,
+    },
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -296,6 +307,17 @@ pub enum PressureGradient {
     /// stirs itself up where the free surface meets the walls (0.14 m/s after 10 s,
     /// VALIDATION.md, "Energy").
     Symmetric,
+}
+
+/// The velocity divergence of the PPE source.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum Divergence {
+    /// Σ_j V_j (u_j − u_i)·∇W_ij: exact for a linear u only where the particles' moment
+    /// Σ_j V_j r_ji ⊗ ∇W_ij is the identity (a square lattice, up to the kernel's 1.0105).
+    Plain,
+    /// tr(L_i Σ_j V_j (u_j − u_i) ⊗ ∇W_ij), with the gradient's renormalisation L_i (Bonet &
+    /// Lok 1999): exact for a linear u on any particle arrangement.
+    Renormalised,
 }
 
 /// How positions advance over a step.
@@ -377,6 +399,9 @@ pub struct ModifiedOptions {
     /// Morris et al. (1997) wall-distance ratio cap for the no-slip ghost velocity.
     pub no_slip: bool,
     pub gradient: PressureGradient,
+    /// The PPE source's divergence. With `gradient: Symmetric` it is always the plain one
+    /// (that gradient's adjoint).
+    pub divergence: Divergence,
     pub advection: Advection,
     /// Solve for the dynamic pressure p_d = P − ρ g·r instead of the total pressure P. The
     /// hydrostatic part's gradient is ρg exactly, so gravity and it cancel analytically, the
@@ -415,6 +440,7 @@ impl Default for ModifiedOptions {
             xsph: 0.0,
             no_slip: true,
             gradient: PressureGradient::Renormalised,
+            divergence: Divergence::Plain,
             advection: Advection::Trapezoid,
             hydrostatic_split: false,
             projection: Projection::Approximate,
@@ -556,6 +582,9 @@ pub struct OutputOptions {
     pub profiles: Vec<f64>,
     /// Names of solids whose run-up is recorded.
     pub runup: Vec<String>,
+    /// Write shape.csv: the fluid's centroid and the ellipse of its second moments
+    /// (`probes::fluid_ellipse`), for drops and sloshing masses.
+    pub shape: bool,
 }
 
 impl Default for OutputOptions {
@@ -570,6 +599,7 @@ impl Default for OutputOptions {
             wall_sensors: vec![],
             profiles: vec![],
             runup: vec![],
+            shape: false,
         }
     }
 }

@@ -225,6 +225,11 @@ fn shapes(s: &Scene, out: &mut Vec<Problem>) {
                 bad(format!("regions.{i}.points"), format!("a polygon needs 3 or more points (got {})", points.len()))
             }
             Region::Polygon { .. } => {}
+            Region::Circle { radius, .. } => {
+                if radius.is_finite() && *radius <= 0.0 {
+                    bad(format!("regions.{i}.radius"), format!("must be positive (got {radius})"))
+                }
+            }
         }
     }
     let thickness = 3.0 * s.dx;

@@ -173,6 +173,7 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
                 let (a, b) = (2.0 * PI * x[0] / l, 2.0 * PI * x[1] / l);
                 [-u0 * a.cos() * b.sin(), u0 * a.sin() * b.cos()]
             }
+            InitialVelocity::Strain { a0, center } => [a0 * (x[0] - center.0), -a0 * (x[1] - center.1)],
         };
     }
 

@@ -24,6 +24,7 @@ pub struct Recorder {
     pressure: Option<Series>,
     runup: Option<(Series, Vec<usize>)>,
     bodies: Option<Series>,
+    shape: Option<Series>,
     wall: Option<WallSensors>,
     /// The energy ledger, a row per step (`isph::energy`).
     energy: Series,
@@ -190,6 +191,13 @@ impl Recorder {
         } else {
             None
         };
+        let shape = if o.shape {
+            written.push("shape.csv".into());
+            let cols = "t,x_c,y_c,semi_major,semi_minor,angle,half_span_x,half_span_y";
+            Some(open("shape.csv", cols.split(',').map(String::from).collect())?)
+        } else {
+            None
+        };
         written.push("energy.csv".into());
         let energy = open(
             "energy.csv",
@@ -212,6 +220,7 @@ impl Recorder {
             runup,
             wall,
             bodies,
+            shape,
             energy,
             next_probe: 0.0,
             next_front: 0.0,
@@ -276,6 +285,23 @@ impl Recorder {
                 let vals: Vec<Option<f64>> =
                     idx.iter().map(|&i| probes::runup(&b.parts, s.dx, &b.solid_walls[i])).collect();
                 r.row(t, &vals).map_err(io(&r.path.clone()))?;
+            }
+            if let Some(f) = &mut self.shape {
+                let row: Vec<Option<f64>> = match probes::fluid_ellipse(&b.parts) {
+                    Some(e) => [
+                        e.centre[0],
+                        e.centre[1],
+                        e.semi_major,
+                        e.semi_minor,
+                        e.angle,
+                        e.half_span[0],
+                        e.half_span[1],
+                    ]
+                    .map(Some)
+                    .to_vec(),
+                    None => vec![None; 7],
+                };
+                f.row(t, &row).map_err(io(&f.path.clone()))?;
             }
             if let (Some(f), Some(c)) = (&mut self.bodies, &b.coupling) {
                 for kk in 0..c.bodies.len() {
