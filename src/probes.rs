@@ -345,7 +345,10 @@ mod tests {
         let parts = Particles { nf, pos, ..Default::default() };
         let e = fluid_ellipse(&parts).unwrap();
         assert!((e.semi_major / a - 1.0).abs() < 1e-3 && (e.semi_minor / b - 1.0).abs() < 1e-3, "{e:?}");
-        assert!((e.angle - th).abs() < 1e-3 && (e.centre[0] - 3.0).abs() < 1e-9 && (e.centre[1] + 1.0).abs() < 1e-9, "{e:?}");
+        assert!(
+            (e.angle - th).abs() < 1e-3 && (e.centre[0] - 3.0).abs() < 1e-9 && (e.centre[1] + 1.0).abs() < 1e-9,
+            "{e:?}"
+        );
         assert!(fluid_ellipse(&Particles::default()).is_none());
     }
 }

@@ -288,17 +288,11 @@ impl Recorder {
             }
             if let Some(f) = &mut self.shape {
                 let row: Vec<Option<f64>> = match probes::fluid_ellipse(&b.parts) {
-                    Some(e) => [
-                        e.centre[0],
-                        e.centre[1],
-                        e.semi_major,
-                        e.semi_minor,
-                        e.angle,
-                        e.half_span[0],
-                        e.half_span[1],
-                    ]
-                    .map(Some)
-                    .to_vec(),
+                    Some(e) => {
+                        [e.centre[0], e.centre[1], e.semi_major, e.semi_minor, e.angle, e.half_span[0], e.half_span[1]]
+                            .map(Some)
+                            .to_vec()
+                    }
                     None => vec![None; 7],
                 };
                 f.row(t, &row).map_err(io(&f.path.clone()))?;
