@@ -231,3 +231,24 @@ fn elliptical_drop_follows_the_exact_ode_with_the_defaults() {
     assert!(ea < 0.02 && eb < 0.02, "semi-axes off by {ea}, {eb}");
     assert!(eke < 0.01, "kinetic energy off by {eke}");
 }
+
+/// Issue #12's Taylor–Green target W_p ≤ 0 (40², Re = 100, the default options, to t = 1).
+/// It FAILS: the pressure does +71.2 J/m of work (+85.3 at half the step, +54.7 with the
+/// renormalised divergence) while viscosity removes 265 J/m. Kept, ignored, so the gap stays
+/// visible: `cargo test --release --test energy -- --ignored`.
+#[test]
+#[ignore]
+fn taylor_green_pressure_does_no_positive_work() {
+    let loaded = scene_text(
+        "energy_taylor_green",
+        "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
+        fluid: (density: 1000.0, viscosity: 10.0),
+        periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
+        initial_velocity: TaylorGreen(u0: 1.0, l: 1.0),
+        regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])",
+    );
+    let out = run_ok(&loaded, "energy_taylor_green");
+    let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
+    eprintln!("Taylor–Green 40², defaults: pressure work {wp:+.2} J/m");
+    assert!(wp <= 0.0, "the pressure did {wp} J/m of positive work");
+}

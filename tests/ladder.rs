@@ -102,16 +102,23 @@ fn poiseuille_startup_matches_morris() {
 /// resolution of `n` particles per side. The density-invariance term is off: it is a
 /// stabiliser that adds dissipation (VALIDATION.md gives the amplitude with it on).
 fn taylor_green_amplitude(n: usize) -> (f64, usize) {
+    taylor_green_run(n, "modified: (density_invariance: 0.0),", "")
+}
+
+/// The Taylor–Green run of [`taylor_green_amplitude`] with `extra` fields in the scene (the
+/// default options with an empty one); returns the amplitude error at t = 1 and the most
+/// particles flagged as surface.
+fn taylor_green_run(n: usize, extra: &str, tag: &str) -> (f64, usize) {
     let dx = 1.0 / n as f64;
     let text = format!(
         "Scene(name: \"taylor_green\", dx: {dx}, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
         fluid: (density: 1000.0, viscosity: 10.0),
         periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
         initial_velocity: TaylorGreen(u0: 1.0, l: 1.0),
-        modified: (density_invariance: 0.0),
+        {extra}
         regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])"
     );
-    let loaded = scene_text(&format!("taylor_green_{n}"), &text);
+    let loaded = scene_text(&format!("taylor_green_{n}{tag}"), &text);
     let mut b = sim::build(&loaded).unwrap();
     let (mut t, mut surf) = (0.0, 0);
     while t < 1.0 - 1e-9 {
@@ -131,7 +138,7 @@ fn taylor_green_amplitude(n: usize) -> (f64, usize) {
     // u_max(t) = U exp(−8π² t / Re), 0.4540 at t = 1 for Re = 100.
     let exact = (-8.0 * std::f64::consts::PI.powi(2) * t / 100.0).exp();
     eprintln!(
-        "Taylor–Green {n}×{n}, t = {t:.4}: amplitude {amp:.4} vs {exact:.4} ({:+.1} %), at most {surf} particles flagged as surface",
+        "Taylor–Green {n}×{n}{tag}, t = {t:.4}: amplitude {amp:.4} vs {exact:.4} ({:+.2} %), at most {surf} particles flagged as surface",
         (amp / exact - 1.0) * 100.0
     );
     (amp / exact - 1.0, surf)
@@ -155,6 +162,18 @@ fn taylor_green_converges() {
 fn taylor_green_within_5_percent() {
     let (e, _) = taylor_green_amplitude(40);
     assert!(e.abs() < 0.05, "amplitude error {e}");
+}
+
+/// Issue #12's Taylor–Green targets with the default options (the density term on), 40 per
+/// side: the amplitude at t = 1 within 5 % of the exact decay, and the runs at the default
+/// step and at half of it (`time.cfl` and `time.dt_max` halved) within 2 % of each other.
+/// (Its third target, W_p ≤ 0, is not met: the pressure does +71 J/m of work, VALIDATION.md.)
+#[test]
+fn taylor_green_with_the_defaults_is_within_5_percent_at_two_steps() {
+    let (e, _) = taylor_green_run(40, "", "_defaults");
+    let (e2, _) = taylor_green_run(40, "time: (cfl: 0.175, dt_max: 2.0e-3),", "_defaults_half");
+    assert!(e.abs() < 0.05 && e2.abs() < 0.05, "amplitude errors {e}, {e2}");
+    assert!(((1.0 + e2) / (1.0 + e) - 1.0).abs() < 0.02, "default and half step differ: {e} vs {e2}");
 }
 
 /// Martin & Moyce: a coarse run still reaches NSE ≥ 0.99 once one gate lag is fitted, with the

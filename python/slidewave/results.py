@@ -18,7 +18,7 @@ class Run:
     """The output of one run, read from its directory (lazily: each file on first use).
 
     ``summary`` is ``summary.json`` as a dict; ``gauges``, ``front``, ``bodies``,
-    ``pressure``, ``runup`` and ``energy`` are the CSV files of the same names as
+    ``pressure``, ``runup``, ``shape`` and ``energy`` are the CSV files of the same names as
     :class:`Table` objects, or None where the scene did not write that file. ``profiles``
     maps each profile time to its ``x, y`` table.
     """
@@ -71,6 +71,13 @@ class Run:
     def runup(self) -> Table | None:
         """``runup.csv``: ``t`` and the highest wetted y (m) per named solid."""
         return self.table("runup")
+
+    @cached_property
+    def shape(self) -> Table | None:
+        """``shape.csv`` (with ``output.shape: true``): ``t``, the fluid's centroid ``x_c, y_c``
+        and its second-moment ellipse ``semi_major, semi_minor`` (m), ``angle`` (rad), and
+        ``half_span_x, half_span_y`` (m)."""
+        return self.table("shape")
 
     @cached_property
     def energy(self) -> Table | None:

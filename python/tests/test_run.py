@@ -128,3 +128,15 @@ def test_keyboard_interrupt_stops_the_run(tmp_path, tiny_long):
     # extra sample at the stop, so that a resumed run's files equal an uninterrupted run's.
     t_stop = run.summary["simulated_time_s"]
     assert t_stop - 0.01 - 1e-6 <= run.gauges["t"][-1] <= t_stop + 1e-6
+
+
+def test_shape_of_the_elliptical_drop_equals_the_cli(tmp_path, repo, cli):
+    drop = repo / "scenes" / "elliptical_drop.ron"
+    run = slidewave.load(drop, dx=0.1).run(tmp_path / "api", threads=THREADS)
+    assert run.status == "ok"
+    run_cli(cli, "run", drop, "--dx", "0.1", "--out", tmp_path / "cli", "--quiet")
+    assert run.shape is not None and run.shape.n_rows > 15
+    assert_table_equals_csv(run.shape, tmp_path / "cli" / "shape.csv")
+    # The drop stretches along x and thins along y (exact: a = 1.94, b = 0.51 m at 0.0076 s).
+    a, b = run.shape["semi_major"], run.shape["semi_minor"]
+    assert a[-1] > 1.8 and b[-1] < 0.6 and np.all(np.diff(a) >= 0.0)
