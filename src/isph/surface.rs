@@ -37,6 +37,7 @@ impl Solver {
         let correct = self.cfg.modified.kernel_correction;
         let nf = parts.nf;
         let c_max = if use_divr { self.cfg.modified.surface_max_concentration } else { f64::INFINITY };
+        let c_max_walls = if use_divr { self.cfg.modified.surface_max_concentration_at_walls } else { f64::INFINITY };
         let c_min = self.cfg.modified.surface_min_concentration;
         let ws = &mut self.ws;
         ws.full_support.resize(parts.nf, false);
@@ -50,11 +51,16 @@ impl Solver {
             .enumerate()
             .for_each(|(i, ((((flag, full), divr), lmat), gc))| {
                 let (mut d, mut m, mut c, mut cs, mut walls) = (0.0, [0.0; 4], [0.0; 2], 0.0, false);
+                let mut cs_fluid = 0.0;
                 let list = nl.of(i);
                 for p in list {
                     let g = p.grad();
                     cs += v * p.w;
-                    walls |= p.j as usize >= nf;
+                    if (p.j as usize) < nf {
+                        cs_fluid += v * p.w;
+                    } else {
+                        walls = true;
+                    }
                     // r_j − r_i = −r_ij.
                     d -= v * (p.rx * g[0] + p.ry * g[1]);
                     m[0] -= v * p.rx * g[0];
@@ -67,10 +73,12 @@ impl Solver {
                 *divr = d;
                 *gc = c;
                 let sparse = use_divr && cs < c_min;
-                // Next to a wall ∇·r decides alone: there the upper bound removed the surface
-                // flag where a free surface meets a wall across a lattice gap, and the corner
-                // climbed the wall (`still_water_with_wall_gap_does_not_climb`).
-                *full = !walls && cs >= c_max;
+                // Next to a wall the bound is on the fluid's own kernel sum: the sum with the
+                // walls removed the surface flag where a free surface meets a wall across a
+                // lattice gap, and the corner climbed the wall
+                // (`still_water_with_wall_gap_does_not_climb`); fluid alone fills the support
+                // only away from any free surface.
+                *full = if walls { cs_fluid >= c_max_walls } else { cs >= c_max };
                 let det = m[0] * m[3] - m[1] * m[2];
                 *lmat = if correct && det > 0.1 {
                     // M^{-1} = [m3 −m1; −m2 m0]/det; its transpose:

@@ -117,6 +117,7 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     positive!("time.body_dx_fraction", s.time.body_dx_fraction);
     positive!("output.probe_interval", s.output.probe_interval);
     positive!("modified.surface_max_concentration", s.modified.surface_max_concentration);
+    positive!("modified.surface_max_concentration_at_walls", s.modified.surface_max_concentration_at_walls);
     non_negative!("modified.surface_min_concentration", s.modified.surface_min_concentration);
     non_negative!("modified.density_invariance", s.modified.density_invariance);
     non_negative!("modified.density_invariance_dt", s.modified.density_invariance_dt);
