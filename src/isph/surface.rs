@@ -38,6 +38,10 @@ impl Solver {
         let nf = parts.nf;
         let c_max = if use_divr { self.cfg.modified.surface_max_concentration } else { f64::INFINITY };
         let c_max_walls = if use_divr { self.cfg.modified.surface_max_concentration_at_walls } else { f64::INFINITY };
+        // Half the neighbours a support holds on the square lattice: particles
+        // piled onto each other in a film (three fluid neighbours, Σ_fluid V W = 1.04 on the
+        // Heinrich block's top) reach the kernel-sum bound without a support full of fluid.
+        let min_fluid_neighbours = 0.5 * lattice_neighbours(self.cfg.kernel.support() / self.cfg.dx) as f64;
         let c_min = self.cfg.modified.surface_min_concentration;
         let ws = &mut self.ws;
         ws.full_support.resize(parts.nf, false);
@@ -51,13 +55,14 @@ impl Solver {
             .enumerate()
             .for_each(|(i, ((((flag, full), divr), lmat), gc))| {
                 let (mut d, mut m, mut c, mut cs, mut walls) = (0.0, [0.0; 4], [0.0; 2], 0.0, false);
-                let mut cs_fluid = 0.0;
+                let (mut cs_fluid, mut n_fluid) = (0.0, 0usize);
                 let list = nl.of(i);
                 for p in list {
                     let g = p.grad();
                     cs += v * p.w;
                     if (p.j as usize) < nf {
                         cs_fluid += v * p.w;
+                        n_fluid += usize::from(p.j as usize != i);
                     } else {
                         walls = true;
                     }
@@ -78,7 +83,8 @@ impl Solver {
                 // lattice gap, and the corner climbed the wall
                 // (`still_water_with_wall_gap_does_not_climb`); fluid alone fills the support
                 // only away from any free surface.
-                *full = if walls { cs_fluid >= c_max_walls } else { cs >= c_max };
+                *full =
+                    if walls { cs_fluid >= c_max_walls && n_fluid as f64 >= min_fluid_neighbours } else { cs >= c_max };
                 let det = m[0] * m[3] - m[1] * m[2];
                 *lmat = if correct && det > 0.1 {
                     // M^{-1} = [m3 −m1; −m2 m0]/det; its transpose:
@@ -159,5 +165,30 @@ impl Solver {
             *near = any;
             *n = if l > 0.0 { [acc[0] / l, acc[1] / l] } else { [0.0, 0.0] };
         });
+    }
+}
+
+/// The number of points of the unit square lattice, the origin left out, within `radius` of
+/// the origin (radius in lattice spacings): the neighbours a full support holds.
+fn lattice_neighbours(radius: f64) -> usize {
+    let r = radius.ceil() as i64;
+    let mut n = 0;
+    for i in -r..=r {
+        for j in -r..=r {
+            if (i, j) != (0, 0) && ((i * i + j * j) as f64) < radius * radius {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_support_of_2_6_spacings_holds_20_lattice_neighbours() {
+        assert_eq!(super::lattice_neighbours(2.6), 20);
+        assert_eq!(super::lattice_neighbours(1.0), 0);
+        assert_eq!(super::lattice_neighbours(1.01), 4);
     }
 }

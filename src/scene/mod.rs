@@ -359,13 +359,16 @@ pub struct ModifiedOptions {
     /// Surface particles have C ≈ 0.75; 1 or more switches the test off.
     pub surface_max_concentration: f64,
     /// The same bound for a particle with boundary particles in its support, on the fluid's
-    /// own kernel sum Σ_fluid V_j W_ij (the sum with the walls reaches 0.9–0.99 where a free
-    /// surface meets a wall, and bounding it made the corner climb the wall across a lattice
-    /// gap). A particle on the bed of a collapsing column, clustered with its neighbours
-    /// (C_i = 1.02–1.10, ∇·r 1.45–1.48, 1.4 m under the surface, 19 fluid and 2 wall
-    /// neighbours), was flagged as free surface without it, held at P ≈ 0, and the water
-    /// around it blew up (Martin & Moyce at dx 0.04 and a quarter step, VALIDATION.md). A
-    /// value no particle reaches (10) leaves ∇·r to decide alone next to walls, as before.
+    /// own kernel sum Σ_fluid V_j W_ij, and only from at least half the neighbours a support
+    /// holds on the lattice: the sum with the walls reaches 0.9–0.99 where a free surface meets
+    /// a wall (bounding it made the corner climb the wall across a lattice gap), and particles
+    /// piled onto each other in a film reach the bound with three fluid neighbours (on the
+    /// Heinrich block's top they then took 1 MPa and threw the block off the slope). A particle
+    /// on the bed of a collapsing column, clustered (C_i = 1.02–1.10, ∇·r 1.45–1.48, 1.4 m under
+    /// the surface, 19 fluid and 2 wall neighbours), was flagged as free surface without it,
+    /// held at P ≈ 0, and the water around it blew up (Martin & Moyce at dx 0.04 and a quarter
+    /// step, VALIDATION.md). A value no particle reaches (10) leaves ∇·r to decide alone next to
+    /// walls, as before.
     pub surface_max_concentration_at_walls: f64,
     /// A particle whose kernel sum C_i (walls included) is below this is on the free surface
     /// whatever ∇·r says: its support is mostly empty (the particle-number-density test of
