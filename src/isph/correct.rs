@@ -87,10 +87,12 @@ impl Solver {
                     let uj = if j < nf { us[j] } else { vel[j] };
                     let du = [uj[0] - ui[0], uj[1] - ui[1]];
                     div += v * (du[0] * g[0] + du[1] * g[1]);
-                    t[0] += v * du[0] * g[0];
-                    t[1] += v * du[0] * g[1];
-                    t[2] += v * du[1] * g[0];
-                    t[3] += v * du[1] * g[1];
+                    if renormalised {
+                        t[0] += v * du[0] * g[0];
+                        t[1] += v * du[0] * g[1];
+                        t[2] += v * du[1] * g[0];
+                        t[3] += v * du[1] * g[1];
+                    }
                     if j == i {
                         continue;
                     }
