@@ -14,8 +14,8 @@
 //! instability.
 //!
 //! The responses change with the geometry only, slowly: they are solved with each new
-//! preconditioner of the PPE (at most `solver.amg.reuse_steps` steps apart) and after each
-//! renumbering of the fluid, with the PPE's own matrix and preconditioner, and kept in between.
+//! preconditioner of the PPE (at most `solver.amg.reuse_steps` steps apart), with the PPE's
+//! own matrix and preconditioner, and kept in between (renumbered with the fluid).
 
 use super::{Coupling, Solver};
 use crate::particles::{Owner, Particles, SurfaceFlag};
@@ -31,8 +31,6 @@ pub(crate) struct AddedMass {
     pub k: Vec<f64>,
     /// Whether the fields have been solved at all.
     solved: bool,
-    /// The fluid was renumbered since the last solve: the fields no longer match.
-    pub stale: bool,
     rhs: Vec<f64>,
     x: Vec<f64>,
     /// Accelerations before and after the body step, per body.
@@ -40,6 +38,20 @@ pub(crate) struct AddedMass {
     pub a_new: Vec<[f64; 3]>,
     /// CG iterations of the last refresh (0 when it was not due).
     pub iterations: usize,
+}
+
+impl AddedMass {
+    /// Follows a renumbering of the fluid (new index k takes old index `perm[k]`, as
+    /// `Particles::permute_fluid`): the fields stay those of the particles they were solved
+    /// for, and K, a sum over them, is unchanged. Solving them again at each renumbering
+    /// (every 25 steps) cost a fifth of the refreshes.
+    pub(crate) fn permute(&mut self, perm: &[u32], scratch: &mut Vec<f64>) {
+        for r in self.resp.iter_mut().filter(|r| r.len() == perm.len()) {
+            scratch.clear();
+            scratch.extend(perm.iter().map(|&i| r[i as usize]));
+            r.copy_from_slice(scratch);
+        }
+    }
 }
 
 /// e_d at wall point r of a body with centre c: the wall's acceleration for a unit
@@ -64,7 +76,7 @@ impl Solver {
     }
 
     /// Solves R_d for every body degree of freedom, and K from them, where due: at the first
-    /// step, after a renumbering of the fluid, and whenever the PPE's preconditioner was built
+    /// step, when the fluid's count changed, and whenever the PPE's preconditioner was built
     /// anew (`rebuilt`; at most `solver.amg.reuse_steps` steps apart). Needs this step's PPE
     /// matrix and preconditioner (after `solve_ppe`).
     pub(crate) fn refresh_added_mass(
@@ -80,13 +92,12 @@ impl Solver {
         let am = &mut self.ws.added;
         am.iterations = 0;
         let fits = am.resp.len() == n3 && am.resp.iter().all(|r| r.is_empty() || r.len() == nf);
-        if am.solved && !am.stale && !rebuilt && fits {
+        if am.solved && !rebuilt && fits {
             return Ok(());
         }
         if am.resp.len() != n3 {
             am.resp = vec![vec![]; n3];
         }
-        am.stale = false;
         am.solved = true;
         let rho0 = parts.rho0;
         let v = parts.volume();
@@ -176,6 +187,7 @@ impl Solver {
         let inv_m0 = self.gradient_scale();
         let nl = &self.nl;
         let resp = &self.ws.added.resp[d];
+        let touches = &self.ws.touches_body;
         let (pos, owner) = (&parts.pos, &parts.wall_owner);
         // Fixed-size chunks summed in order keep the result independent of scheduling.
         const CHUNK: usize = 1024;
@@ -185,6 +197,9 @@ impl Solver {
                 let mut acc = vec![[0.0; 3]; nb];
                 let lo = ch * CHUNK;
                 for (i, &ri) in resp.iter().enumerate().take((lo + CHUNK).min(nf)).skip(lo) {
+                    if !touches[i] {
+                        continue;
+                    }
                     let carry = self.supported_row(i);
                     for q in nl.of(i) {
                         let j = q.j as usize;

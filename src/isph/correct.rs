@@ -209,6 +209,7 @@ impl Solver {
         let this = &*self;
         let nl = &this.nl;
         let mu = &this.ws.mu;
+        let touches = &this.ws.touches_body;
         let (pos, vel, p) = (&parts.pos, &parts.vel, &parts.p);
         let (owner, normal, depth, wacc) = (&parts.wall_owner, &parts.wall_normal, &parts.wall_depth, &parts.wall_acc);
         // Fixed-size chunks summed in order keep the result independent of scheduling.
@@ -218,6 +219,10 @@ impl Solver {
             .map(|c| {
                 let mut acc = vec![BodyLoad::default(); nb];
                 for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
+                    // Only particles with a body's boundary particles in their support add to it.
+                    if !touches[i] {
+                        continue;
+                    }
                     let carry = this.supported_row(i);
                     for q in nl.of(i) {
                         let j = q.j as usize;

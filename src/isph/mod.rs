@@ -203,6 +203,9 @@ pub(crate) struct Workspace {
     /// Away from walls, with a kernel sum C_i = Σ_j V_j W_ij at or above
     /// `surface_max_concentration`: never a surface particle.
     pub full_support: Vec<bool>,
+    /// Whether a moving body's boundary particles are in the fluid particle's support (set
+    /// by `detect_surface`): the loads on the bodies are summed over these particles only.
+    pub touches_body: Vec<bool>,
     pub mu: Vec<f64>,
     pub rhs: Vec<f64>,
     /// Right-hand side gathered onto the unknowns.

@@ -262,7 +262,7 @@ impl Solver {
         let ws = &mut self.ws;
         parts.permute_fluid(&ws.perm, &mut ws.scratch2, &mut ws.scratch1, &mut ws.scratch_flags);
         ws.reordered = true;
-        ws.added.stale = true;
+        ws.added.permute(&ws.perm, &mut ws.scratch1);
     }
 
     fn build_neighbours(&mut self, parts: &Particles) {

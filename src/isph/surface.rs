@@ -45,16 +45,20 @@ impl Solver {
         let c_min = self.cfg.modified.surface_min_concentration;
         let ws = &mut self.ws;
         ws.full_support.resize(parts.nf, false);
+        ws.touches_body.resize(parts.nf, false);
+        let owner = &parts.wall_owner;
         parts
             .flag
             .par_iter_mut()
+            .zip(ws.touches_body.par_iter_mut())
             .zip(ws.full_support.par_iter_mut())
             .zip(ws.div_r.par_iter_mut())
             .zip(ws.lmat.par_iter_mut())
             .zip(ws.grad_c.par_iter_mut())
             .enumerate()
-            .for_each(|(i, ((((flag, full), divr), lmat), gc))| {
+            .for_each(|(i, (((((flag, body), full), divr), lmat), gc))| {
                 let (mut d, mut m, mut c, mut cs, mut walls) = (0.0, [0.0; 4], [0.0; 2], 0.0, false);
+                *body = false;
                 let (mut cs_fluid, mut n_fluid) = (0.0, 0usize);
                 let list = nl.of(i);
                 for p in list {
@@ -65,6 +69,7 @@ impl Solver {
                         n_fluid += usize::from(p.j as usize != i);
                     } else {
                         walls = true;
+                        *body |= matches!(owner[p.j as usize - nf], crate::particles::Owner::Body(_));
                     }
                     // r_j − r_i = −r_ij.
                     d -= v * (p.rx * g[0] + p.ry * g[1]);
