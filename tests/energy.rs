@@ -74,9 +74,10 @@ fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
 }
 
 /// Issue #12's still-water target: 10 s at rest, v_max < 5e-3 m/s, bottom pressure within
-/// 1 %, E never rising. The default scheme FAILS: from about 4.5 s the tank stirs itself up
-/// (v_max 0.68 m/s and E + 34 J/m at 10 s with the pressure floor, 0.90 m/s and +38.9 J/m
-/// without), the pressure (+23.6 J/m) and shifting (+11.7 J/m) feeding it. Kept, ignored, so the gap stays visible:
+/// 1 %, E never rising. The default scheme FAILS: from about 3.4 s a zig-zag of the fluid
+/// column next to each side wall grows (v_max 0.76 m/s and E +34 J/m at 10 s), the pressure
+/// and shifting feeding it; `modified.wall_divergence: Mirror` meets it (the test after this
+/// one). Kept, ignored, so the gap stays visible:
 /// `cargo test --release --test energy -- --ignored`.
 #[test]
 #[ignore]
@@ -89,6 +90,26 @@ fn still_water_ten_seconds() {
     let p = column(&out.join("pressure.csv"), "bottom");
     let exact = 1000.0 * 9.81 * (1.0 - 0.03);
     let last = *p.last().unwrap();
+    assert!(vmax < 5e-3, "max speed {vmax}");
+    assert!((last - exact).abs() / exact < 0.01, "bottom pressure {last} vs {exact}");
+    assert!(rise <= 0.0, "energy rose by {rise} J/m");
+}
+
+/// The same target with the fixed walls' normal velocity mirrored in the PPE source's
+/// divergence (`modified.wall_divergence: Mirror`): met (v_max 0.0024 m/s, E never above its
+/// start). With the default (`Body`) the wall's term sees half the jump in normal velocity,
+/// and a zig-zag of the column next to each side wall grows from 3.4 s on.
+#[test]
+fn still_water_ten_seconds_with_mirrored_wall_divergence() {
+    let loaded = scene("still_water.ron", &["modified.wall_divergence=Mirror"], None, Some(10.0));
+    let out = run_ok(&loaded, "energy_still_10s_mirror");
+    let s = summary(&out);
+    let vmax = s["final"]["max_speed"].as_f64().unwrap();
+    let rise = s["energy"]["fluid_max_rise"].as_f64().unwrap();
+    let p = column(&out.join("pressure.csv"), "bottom");
+    let exact = 1000.0 * 9.81 * (1.0 - 0.03);
+    let last = *p.last().unwrap();
+    eprintln!("still water, mirrored walls, 10 s: v_max {vmax:.2e} m/s, bottom {last:.1} Pa vs {exact:.1}, rise {rise:.3e} J/m");
     assert!(vmax < 5e-3, "max speed {vmax}");
     assert!((last - exact).abs() / exact < 0.01, "bottom pressure {last} vs {exact}");
     assert!(rise <= 0.0, "energy rose by {rise} J/m");

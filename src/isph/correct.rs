@@ -35,7 +35,9 @@ impl Solver {
 
     /// b_i of the modified scheme, for Σ_j a_ij (P_i − P_j) = b_i:
     /// b_i = −∇·u*_i/dt − α(ρ0 − ρ_sum,i)/(ρ0 dt²) + Σ_w a_iw ρ (g − a_w)·(r_w − r_i),
-    /// with ∇·u*_i = Σ_j V_j (u*_j − u*_i)·∇W_ij (walls move with their body velocity), the
+    /// with ∇·u*_i = Σ_j V_j (u*_j − u*_i)·∇W_ij, boundary particles at the ghost velocity
+    /// u*_i − 2((u*_i − v_w)·n_w) n_w, the normal relative velocity mirrored
+    /// (`modified.wall_divergence: Mirror`), or at v_w (`Body`), the
     /// optional density-invariance term of Hu & Adams (2007) / Khayyer et al. (α from
     /// [`density_coefficient`]), and the walls' Neumann term (see `pressure`).
     ///
@@ -60,6 +62,10 @@ impl Solver {
         let inv_m0 = self.gradient_scale();
         let renormalised = self.cfg.modified.divergence == crate::scene::Divergence::Renormalised
             && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
+        let wd = self.cfg.modified.wall_divergence;
+        let mirror_all = wd == crate::scene::WallDivergence::MirrorAll;
+        let mirror_fixed = wd == crate::scene::WallDivergence::Mirror;
+        let (wnormal, owner) = (&parts.wall_normal, &parts.wall_owner);
         let nl = &self.nl;
         let us = &self.ws.u_star;
         let lmat = &self.ws.lmat;
@@ -84,8 +90,16 @@ impl Solver {
                     let g0 = p.grad();
                     let g = [inv_m0 * g0[0], inv_m0 * g0[1]];
                     rho_sum += m * p.w;
-                    let uj = if j < nf { us[j] } else { vel[j] };
-                    let du = [uj[0] - ui[0], uj[1] - ui[1]];
+                    let du = if j < nf {
+                        [us[j][0] - ui[0], us[j][1] - ui[1]]
+                    } else if mirror_all || (mirror_fixed && !matches!(owner[j - nf], Owner::Body(_))) {
+                        // u_w − u_i with the ghost u_w = u_i − 2((u_i − v_w)·n) n.
+                        let n = wnormal[j - nf];
+                        let un = (ui[0] - vel[j][0]) * n[0] + (ui[1] - vel[j][1]) * n[1];
+                        [-2.0 * un * n[0], -2.0 * un * n[1]]
+                    } else {
+                        [vel[j][0] - ui[0], vel[j][1] - ui[1]]
+                    };
                     div += v * (du[0] * g[0] + du[1] * g[1]);
                     if renormalised {
                         t[0] += v * du[0] * g[0];

@@ -320,6 +320,28 @@ pub enum Divergence {
     Renormalised,
 }
 
+/// How boundary particles enter the PPE source's divergence Σ_j V (u_j − u_i)·∇W_ij.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum WallDivergence {
+    /// Fixed walls with the ghost velocity u_w = u_i − 2((u_i − v_w)·n_w) n_w, the fluid's
+    /// velocity relative to the wall mirrored in the wall's normal n_w: the wall's term is
+    /// −2 Σ_w V ((u_i − v_w)·n_w) n_w·∇W_iw, the velocity's counterpart of the mirrored pressure
+    /// P_w = P_i + ρ(g − a_w)·(r_w − r_i) that the Laplacian and the gradient take (the kernel
+    /// sees only the fluid's side of the jump in normal velocity at the wall, half of it, unless
+    /// the ghost mirrors it); flow along the wall adds nothing. Moving bodies as `Body`.
+    Mirror,
+    /// `Mirror` at moving bodies too. It slows the Heinrich block from 0.80 to 0.56 m/s and
+    /// makes a floating box heave ±2.4 cm (VALIDATION.md, "Energy"): not understood, an option.
+    MirrorAll,
+    /// With the wall's own velocity v_w (the default): the normal part of the wall's term is
+    /// half as large, and flow along a wall whose particles do not surround the fluid particle
+    /// evenly reads as a divergence. A tank at rest then grows a zig-zag of the fluid column
+    /// next to each side wall from 3.4 s on (0.76 m/s at 10 s); `Mirror` holds it at 0.0024
+    /// m/s but makes the standing wave gain more at a quarter step than the pressure-floor test
+    /// allows (VALIDATION.md, "Energy").
+    Body,
+}
+
 /// How positions advance over a step.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 pub enum Advection {
@@ -414,6 +436,7 @@ pub struct ModifiedOptions {
     /// The PPE source's divergence. With `gradient: Symmetric` it is always the plain one
     /// (that gradient's adjoint).
     pub divergence: Divergence,
+    pub wall_divergence: WallDivergence,
     pub advection: Advection,
     /// Solve for the dynamic pressure p_d = P − ρ g·r instead of the total pressure P. The
     /// hydrostatic part's gradient is ρg exactly, so gravity and it cancel analytically, the
@@ -454,6 +477,7 @@ impl Default for ModifiedOptions {
             no_slip: true,
             gradient: PressureGradient::Renormalised,
             divergence: Divergence::Plain,
+            wall_divergence: WallDivergence::Body,
             advection: Advection::Trapezoid,
             hydrostatic_split: false,
             projection: Projection::Approximate,
