@@ -82,17 +82,7 @@ fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
 #[test]
 #[ignore]
 fn still_water_ten_seconds() {
-    let loaded = scene("still_water.ron", &[], None, Some(10.0));
-    let out = run_ok(&loaded, "energy_still_10s");
-    let s = summary(&out);
-    let vmax = s["final"]["max_speed"].as_f64().unwrap();
-    let rise = s["energy"]["fluid_max_rise"].as_f64().unwrap();
-    let p = column(&out.join("pressure.csv"), "bottom");
-    let exact = 1000.0 * 9.81 * (1.0 - 0.03);
-    let last = *p.last().unwrap();
-    assert!(vmax < 5e-3, "max speed {vmax}");
-    assert!((last - exact).abs() / exact < 0.01, "bottom pressure {last} vs {exact}");
-    assert!(rise <= 0.0, "energy rose by {rise} J/m");
+    still_water_ten_seconds_with(&[], "energy_still_10s");
 }
 
 /// The same target with the fixed walls' normal velocity mirrored in the PPE source's
@@ -101,15 +91,23 @@ fn still_water_ten_seconds() {
 /// and a zig-zag of the column next to each side wall grows from 3.4 s on.
 #[test]
 fn still_water_ten_seconds_with_mirrored_wall_divergence() {
-    let loaded = scene("still_water.ron", &["modified.wall_divergence=Mirror"], None, Some(10.0));
-    let out = run_ok(&loaded, "energy_still_10s_mirror");
+    still_water_ten_seconds_with(&["modified.wall_divergence=Mirror"], "energy_still_10s_mirror");
+}
+
+/// `still_water.ron` for 10 s with `set`: v_max < 5e-3 m/s, the bottom probe within 1 % of
+/// ρ g (1 − 0.03), and E never above its start.
+fn still_water_ten_seconds_with(set: &[&str], tag: &str) {
+    let loaded = scene("still_water.ron", set, None, Some(10.0));
+    let out = run_ok(&loaded, tag);
     let s = summary(&out);
     let vmax = s["final"]["max_speed"].as_f64().unwrap();
     let rise = s["energy"]["fluid_max_rise"].as_f64().unwrap();
     let p = column(&out.join("pressure.csv"), "bottom");
     let exact = 1000.0 * 9.81 * (1.0 - 0.03);
     let last = *p.last().unwrap();
-    eprintln!("still water, mirrored walls, 10 s: v_max {vmax:.2e} m/s, bottom {last:.1} Pa vs {exact:.1}, rise {rise:.3e} J/m");
+    eprintln!(
+        "still water {set:?}, 10 s: v_max {vmax:.2e} m/s, bottom {last:.1} Pa vs {exact:.1}, rise {rise:.3e} J/m"
+    );
     assert!(vmax < 5e-3, "max speed {vmax}");
     assert!((last - exact).abs() / exact < 0.01, "bottom pressure {last} vs {exact}");
     assert!(rise <= 0.0, "energy rose by {rise} J/m");
