@@ -289,3 +289,80 @@ fn martin_moyce_at_a_quarter_step_gets_through_the_collapse() {
     let s = summary(&out);
     eprintln!("M&M dx 0.04, quarter step, 1.5 s: largest rise of E {} J/m", s["energy"]["fluid_max_rise"]);
 }
+
+/// The 4 m gauge's first crest (t < 2.2 s) and trough (2.2–3.2 s), m, of a run.
+fn gauge_4m_crest_and_trough(out: &std::path::Path) -> (f64, f64) {
+    let path = out.join("gauges.csv");
+    let (t, g) = (times(&path), column(&path, "g4m"));
+    let window = |a: f64, b: f64| t.iter().zip(&g).filter(move |(t, v)| **t >= a && **t < b && v.is_finite());
+    let crest = window(0.0, 2.2).map(|(_, v)| *v).fold(f64::NEG_INFINITY, f64::max);
+    let trough = window(2.2, 3.2).map(|(_, v)| *v).fold(f64::INFINITY, f64::min);
+    (crest, trough)
+}
+
+/// Issue #12's Heinrich target for the prescribed block (`motion: LnCosh`), dx 0.036, 3 s,
+/// with `modified.divergence_relaxation` 4e-3 s: the 4 m gauge's first crest and trough at a
+/// quarter of the step (`time.cfl` and `time.dt_max` divided by 4) within 3 % of the default
+/// step's. Measured: +3.79 / +3.75 cm and −9.26 / −9.25 cm; without the option +3.83 / +3.19 cm
+/// (−17 %) and −9.23 / −8.18 cm (−11 %): the divergence the approximate projection leaves,
+/// fed back at 1/dt, made the wave depend on the step (VALIDATION.md, "Divergence relaxation").
+#[test]
+fn divergence_relaxation_keeps_the_4m_gauge_at_a_quarter_step() {
+    let motion = "block.motion=LnCosh(a0: 4.0, u_t: 0.8, stop: 0.651)";
+    let mut res = vec![];
+    for (tag, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
+        let set: Vec<&str> = ["modified.divergence_relaxation=4e-3", motion].iter().chain(extra).copied().collect();
+        let loaded = scene("heinrich_submarine.ron", &set, Some(0.036), Some(3.0));
+        let out = run_ok(&loaded, &format!("energy_relaxed_heinrich_{tag}"));
+        let (c, tr) = gauge_4m_crest_and_trough(&out);
+        eprintln!(
+            "Heinrich LnCosh dx 0.036, relaxed, {tag} step: 4 m crest {:+.2} cm, trough {:+.2} cm",
+            100.0 * c,
+            100.0 * tr
+        );
+        res.push((c, tr));
+    }
+    let (d, q) = (res[0], res[1]);
+    let (ec, et) = ((q.0 / d.0 - 1.0).abs(), (q.1 / d.1 - 1.0).abs());
+    assert!(d.0 > 0.02 && d.1 < -0.05, "no wave at 4 m: crest {} m, trough {} m", d.0, d.1);
+    assert!(ec <= 0.03, "4 m crest moved {:.1} % from the default to the quarter step", 100.0 * ec);
+    assert!(et <= 0.03, "4 m trough moved {:.1} % from the default to the quarter step", 100.0 * et);
+}
+
+/// Issue #12's Heinrich target for the dynamic block, dx 0.036, 3 s, with the divergence
+/// relaxed (4e-3 s) and the fixed walls' normal velocity mirrored in the PPE source
+/// (`wall_divergence: Mirror`): the block's peak speed and stop time (speed below 0.02 m/s after
+/// 0.3 s) and the 4 m gauge's first crest and trough at a quarter of the step within 3 % of the
+/// default step's. Measured: 0.771 / 0.786 m/s, 1.071 / 1.060 s, +3.68 / +3.69 cm, −8.47 /
+/// −8.69 cm; the defaults move the peak by +7 %, the crest by −15 % (VALIDATION.md, "Divergence
+/// relaxation").
+#[test]
+fn relaxed_and_mirrored_block_and_4m_gauge_hold_at_a_quarter_step() {
+    let mut res = vec![];
+    for (tag, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
+        let set: Vec<&str> = ["modified.divergence_relaxation=4e-3", "modified.wall_divergence=Mirror"]
+            .iter()
+            .chain(extra)
+            .copied()
+            .collect();
+        let loaded = scene("heinrich_submarine.ron", &set, Some(0.036), Some(3.0));
+        let out = run_ok(&loaded, &format!("energy_relaxed_mirrored_heinrich_{tag}"));
+        let p = out.join("bodies.csv");
+        let (t, vx, vy) = (times(&p), column(&p, "vx"), column(&p, "vy"));
+        let speed: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| a.hypot(*b)).collect();
+        let peak = speed.iter().copied().fold(0.0, f64::max);
+        let stop = t.iter().zip(&speed).find(|(t, v)| **t > 0.3 && **v < 0.02).map(|(t, _)| *t).unwrap_or(f64::NAN);
+        let (c, tr) = gauge_4m_crest_and_trough(&out);
+        eprintln!(
+            "Heinrich dx 0.036, relaxed + Mirror, {tag} step: peak {peak:.3} m/s, stops at {stop:.3} s, 4 m crest {:+.2} cm, trough {:+.2} cm",
+            100.0 * c,
+            100.0 * tr
+        );
+        res.push([peak, stop, c, tr]);
+    }
+    for (k, name) in ["peak speed", "stop time", "4 m crest", "4 m trough"].iter().enumerate() {
+        let (d, q) = (res[0][k], res[1][k]);
+        let e = (q / d - 1.0).abs();
+        assert!(e <= 0.03, "{name} moved {:.1} % from the default to the quarter step ({d} → {q})", 100.0 * e);
+    }
+}

@@ -6,14 +6,24 @@ use crate::particles::{Owner, Particles, SurfaceFlag};
 use rayon::prelude::*;
 
 /// The density term's coefficient for a step of `dt`: α·min(1, dt/dt_ref), or α when
-/// dt_ref = 0. The term α(ρ0 − ρ)/(ρ0 dt²) removes the fraction α of the density error per
-/// step, so with a fixed α its pressure grows as 1/dt² and the impulse it gives a body as
-/// 1/dt: halving dt doubles the kick. Scaled by dt/dt_ref it relaxes the density over a fixed
-/// time dt_ref/α instead of a fixed number of steps, and its impulse no longer grows as dt
-/// shrinks (at dt_max = dt_ref nothing changes).
-pub(crate) fn density_coefficient(alpha: f64, dt_ref: f64, dt: f64) -> f64 {
+/// dt_ref = 0; squared ratio, α·min(1, dt/dt_ref)², when the incoming divergence is relaxed
+/// (`relaxed`, `modified.divergence_relaxation` > 0). The term α(ρ0 − ρ)/(ρ0 dt²) removes the
+/// fraction α of the density error per step, so with a fixed α its pressure grows as 1/dt²
+/// and the impulse it gives a body as 1/dt: halving dt doubles the kick. Scaled by dt/dt_ref
+/// its impulse per step no longer grows, but its pressure still does (as 1/dt): the velocity
+/// it gives was taken back by the next step's divergence, fed back at 1/dt. With that
+/// feedback relaxed over a fixed time, the velocity stays, and the term must be a force: with
+/// (dt/dt_ref)² its pressure, α(ρ0 − ρ)/(ρ0 dt_ref²), does not depend on the step, and the
+/// density error is an oscillator of period ~2π dt_ref/√α damped by the divergence's
+/// relaxation, whatever dt is. At dt ≥ dt_ref nothing changes.
+pub(crate) fn density_coefficient(alpha: f64, dt_ref: f64, dt: f64, relaxed: bool) -> f64 {
     if dt_ref > 0.0 {
-        alpha * (dt / dt_ref).min(1.0)
+        let r = (dt / dt_ref).min(1.0);
+        if relaxed {
+            alpha * r * r
+        } else {
+            alpha * r
+        }
     } else {
         alpha
     }
@@ -47,6 +57,21 @@ impl Solver {
     /// run-up film, or on a dam-break bed) with a force ∝ 1/dt², the force limit cut dt, the
     /// force grew again, and the run blew up at dt ≈ 6e-5 s with P ≈ −9 MPa.
     ///
+    /// With `modified.divergence_relaxation` τ > 0, the divergence that uⁿ carries into the step
+    /// is fed back over max(dt, τ_eff) instead of dt, τ_eff = min(τ, h/V) with V the step's
+    /// speed scale: with c = min(1, dt/τ_eff), b_i += (1 − c)(∇·uⁿ_i/dt + ∇uⁿ_i:∇uⁿ_iᵀ). A flow
+    /// left divergence-free at xⁿ⁻¹ reads ∇·u = −dt ∇u:∇uᵀ at xⁿ by moving
+    /// (∂_t(∇·u) + u·∇(∇·u) = ∇·(Du/Dt) − ∇u:∇uᵀ): that part is the pressure of the flow (a
+    /// vortex's, a wave's) and is kept in full through its explicit value, ∇u from the
+    /// renormalised gradient of uⁿ (walls at their own velocity). What is left, the divergence
+    /// the approximate projection did not remove (0.84–0.96 of it, in modes its gradient cannot
+    /// reach) and what the particles' jitter adds to it as they move, gave a pressure ∝ 1/dt
+    /// whose work per step did not shrink with dt; relaxed over τ_eff its pressure is
+    /// independent of the step. (Relaxing only the divergence measured right after the last
+    /// correction, and feeding back the change of the discrete divergence as the particles
+    /// move in full, left the Heinrich gauges' dt-dependence as it was; feeding the walls'
+    /// terms back in full made it worse: VALIDATION.md.)
+    ///
     /// It also decides which rows have fluid support (`ws.supported`, [`super::pressure::ROW_SUPPORT`]):
     /// the walls of a row without it carry no body acceleration, here and in the correction,
     /// the loads and the sensors, and `assemble_ppe` holds the row at P = 0.
@@ -56,9 +81,20 @@ impl Solver {
         let m = parts.mass;
         let rho0 = parts.rho0;
         let eta2 = 0.01 * self.cfg.kernel.h * self.cfg.kernel.h;
-        let alpha =
-            density_coefficient(self.cfg.modified.density_invariance, self.cfg.modified.density_invariance_dt, dt);
         let films = self.cfg.modified.density_invariance_in_films;
+        let tau = self.cfg.modified.divergence_relaxation;
+        let alpha = density_coefficient(
+            self.cfg.modified.density_invariance,
+            self.cfg.modified.density_invariance_dt,
+            dt,
+            tau > 0.0,
+        );
+        // 1 − c of the incoming divergence is taken off the 1/dt feedback.
+        // τ_eff = min(τ, h/V): never longer than the time the fastest particle takes to cross
+        // a smoothing length, so that a fast flow (the elliptical drop's strain, 100/s) keeps
+        // its divergence control, and τ_eff → 0 as h → 0.
+        let tau = if self.ws.speed > 0.0 { tau.min(self.cfg.kernel.h / self.ws.speed) } else { tau };
+        let relax = if tau > 0.0 { 1.0 - (dt / tau).min(1.0) } else { 0.0 };
         let inv_m0 = self.gradient_scale();
         let renormalised = self.cfg.modified.divergence == crate::scene::Divergence::Renormalised
             && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
@@ -81,6 +117,9 @@ impl Solver {
                 let (mut div, mut rho_sum, mut interior) = (0.0, 0.0, false);
                 // T_ab = Σ_j V_j (u_j − u_i)_a ∂_b W_ij, for the renormalised divergence.
                 let mut t = [0.0; 4];
+                // The same for uⁿ (all of it: ∇uⁿ for ∇u:∇uᵀ), with its divergence.
+                let (mut tn, mut div_n) = ([0.0; 4], 0.0);
+                let uni = vel[i];
                 // The walls' term with and without the bodies' acceleration, and the row's
                 // Laplacian weight from fluid and from walls, for `ROW_SUPPORT`.
                 let (mut wall_a, mut wall_0, mut a_fluid, mut a_wall) = (0.0, 0.0, 0.0, 0.0);
@@ -90,17 +129,29 @@ impl Solver {
                     let g0 = p.grad();
                     let g = [inv_m0 * g0[0], inv_m0 * g0[1]];
                     rho_sum += m * p.w;
-                    let du = if j < nf {
-                        [us[j][0] - ui[0], us[j][1] - ui[1]]
-                    } else if mirror_all || (mirror_fixed && !matches!(owner[j - nf], Owner::Body(_))) {
-                        // u_w − u_i with the ghost u_w = u_i − 2((u_i − v_w)·n) n.
-                        let n = wnormal[j - nf];
-                        let un = (ui[0] - vel[j][0]) * n[0] + (ui[1] - vel[j][1]) * n[1];
-                        [-2.0 * un * n[0], -2.0 * un * n[1]]
-                    } else {
-                        [vel[j][0] - ui[0], vel[j][1] - ui[1]]
+                    // u_j − u_i for fluid, and for walls u_w − u_i with u_w = v_w, or the ghost
+                    // u_w = u_i − 2((u_i − v_w)·n) n where the wall mirrors.
+                    let rel = |u: &[[f64; 2]], ui: [f64; 2]| {
+                        if j < nf {
+                            [u[j][0] - ui[0], u[j][1] - ui[1]]
+                        } else if mirror_all || (mirror_fixed && !matches!(owner[j - nf], Owner::Body(_))) {
+                            let n = wnormal[j - nf];
+                            let un = (ui[0] - vel[j][0]) * n[0] + (ui[1] - vel[j][1]) * n[1];
+                            [-2.0 * un * n[0], -2.0 * un * n[1]]
+                        } else {
+                            [vel[j][0] - ui[0], vel[j][1] - ui[1]]
+                        }
                     };
+                    let du = rel(us, ui);
                     div += v * (du[0] * g[0] + du[1] * g[1]);
+                    if relax > 0.0 {
+                        let dn = rel(vel, uni);
+                        div_n += v * (dn[0] * g[0] + dn[1] * g[1]);
+                        tn[0] += v * dn[0] * g[0];
+                        tn[1] += v * dn[0] * g[1];
+                        tn[2] += v * dn[1] * g[0];
+                        tn[3] += v * dn[1] * g[1];
+                    }
                     if renormalised {
                         t[0] += v * du[0] * g[0];
                         t[1] += v * du[0] * g[1];
@@ -132,6 +183,17 @@ impl Solver {
                 *carry = a_fluid >= super::pressure::ROW_SUPPORT * (a_fluid + a_wall);
                 let wall = if *carry || !off.with_acceleration() { wall_a } else { wall_0 };
                 *b = -div / dt + wall;
+                if relax > 0.0 {
+                    // G_ab = ∂u_a/∂x_b = Σ_c T_ac L_bc; ∇u:∇uᵀ = Σ_ab G_ab G_ba.
+                    let l = lmat[i];
+                    let gab = |a: usize, b: usize| tn[2 * a] * l[2 * b] + tn[2 * a + 1] * l[2 * b + 1];
+                    let (g00, g01, g10, g11) = (gab(0, 0), gab(0, 1), gab(1, 0), gab(1, 1));
+                    let q = g00 * g00 + 2.0 * g01 * g10 + g11 * g11;
+                    if renormalised {
+                        div_n = g00 + g11;
+                    }
+                    *b += relax * (div_n / dt + q);
+                }
                 *ds = 0.0;
                 if alpha != 0.0 && (interior || films) {
                     *ds = -alpha * (rho0 - rho_sum) / (rho0 * dt * dt);
@@ -300,11 +362,24 @@ mod tests {
     #[test]
     fn density_coefficient_keeps_the_impulse_independent_of_dt() {
         let (alpha, dt_ref) = (0.05, 4e-3);
-        let impulse = |dt: f64| density_coefficient(alpha, dt_ref, dt) / dt;
+        let impulse = |dt: f64| density_coefficient(alpha, dt_ref, dt, false) / dt;
         for dt in [5e-4, 1e-3, 2e-3, 4e-3] {
             assert!((impulse(dt) - alpha / dt_ref).abs() <= 1e-12 * alpha / dt_ref, "dt {dt}");
         }
-        assert_eq!(density_coefficient(alpha, dt_ref, 8e-3), alpha);
-        assert_eq!(density_coefficient(alpha, 0.0, 5e-4), alpha);
+        assert_eq!(density_coefficient(alpha, dt_ref, 8e-3, false), alpha);
+        assert_eq!(density_coefficient(alpha, 0.0, 5e-4, false), alpha);
+    }
+
+    /// Relaxed, the coefficient falls as dt², so the density term's pressure α/dt² · (dt/dt_ref)²
+    /// is the same at every step below dt_ref.
+    #[test]
+    fn relaxed_density_coefficient_keeps_the_pressure_independent_of_dt() {
+        let (alpha, dt_ref) = (0.05, 4e-3);
+        let pressure = |dt: f64| density_coefficient(alpha, dt_ref, dt, true) / (dt * dt);
+        for dt in [5e-4, 1e-3, 2e-3, 4e-3] {
+            assert!((pressure(dt) - alpha / (dt_ref * dt_ref)).abs() <= 1e-12 * alpha / (dt_ref * dt_ref), "dt {dt}");
+        }
+        assert_eq!(density_coefficient(alpha, dt_ref, 8e-3, true), alpha);
+        assert_eq!(density_coefficient(alpha, 0.0, 5e-4, true), alpha);
     }
 }

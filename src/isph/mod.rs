@@ -190,6 +190,8 @@ pub struct StageTimes {
 /// Scratch arrays of the step, sized once and reused (no allocation in the time loop).
 #[derive(Default)]
 pub(crate) struct Workspace {
+    /// This step's speed scale V ([`Solver::speed_scale`]), for the divergence's relaxation time.
+    pub speed: f64,
     pub pos0: Vec<[f64; 2]>,
     pub vel0: Vec<[f64; 2]>,
     pub u_star: Vec<[f64; 2]>,

@@ -51,6 +51,12 @@ impl Solver {
     /// meet it again, while its speed grows without bound (one falling out of the Python
     /// tests' splash scene took dt to 1.8e-4 s).
     pub fn choose_dt(&self, parts: &Particles, body_speed: f64) -> (f64, &'static str) {
+        self.choose_dt_for_speed(self.speed_scale(parts, body_speed), body_speed)
+    }
+
+    /// V = max(V_max, V_body), V_max the fluid's largest speed less the droplets that have
+    /// fallen out (see [`Solver::choose_dt`]).
+    pub fn speed_scale(&self, parts: &Particles, body_speed: f64) -> f64 {
         let nf = parts.nf;
         let c = &self.cfg;
         let gn = (c.gravity[0] * c.gravity[0] + c.gravity[1] * c.gravity[1]).sqrt();
@@ -76,6 +82,13 @@ impl Solver {
             })
             .reduce(|| 0.0, f64::max)
             .sqrt();
+        vmax.max(body_speed)
+    }
+
+    /// [`Solver::choose_dt`] for the speed scale V of [`Solver::speed_scale`] (which includes
+    /// the bodies' speed, given again for the body limit).
+    pub fn choose_dt_for_speed(&self, v: f64, body_speed: f64) -> (f64, &'static str) {
+        let c = &self.cfg;
         let h = c.kernel.h;
         let nu = if c.rheology == Rheology::Newtonian && !c.implicit_viscosity { c.mu / c.rho0 } else { 0.0 };
         let mut best = (c.time.dt_max, "dt_max");
@@ -86,7 +99,7 @@ impl Solver {
         };
         match c.scheme {
             Scheme::Modified => {
-                take(c.time.cfl * h / vmax.max(body_speed), "cfl");
+                take(c.time.cfl * h / v, "cfl");
                 take(c.time.force * (h / self.last_acc_max).sqrt(), "force");
                 take(c.time.viscous * h * h / nu, "viscous");
             }
@@ -94,7 +107,7 @@ impl Solver {
                 if c.paper.dt > 0.0 {
                     return (c.paper.dt, "paper.dt");
                 }
-                take(0.1 * c.dx / vmax.max(body_speed), "cfl");
+                take(0.1 * c.dx / v, "cfl");
                 take(0.1 * c.dx * c.dx / nu, "viscous");
             }
         }
@@ -105,7 +118,9 @@ impl Solver {
     /// Advances fluid and bodies from t to t + dt.
     pub fn step(&mut self, parts: &mut Particles, bodies: &mut dyn Coupling, t: f64) -> Result<StepReport, StepError> {
         self.resize(parts);
-        let (mut dt, dt_limit) = self.choose_dt(parts, bodies.max_speed());
+        let body_speed = bodies.max_speed();
+        self.ws.speed = self.speed_scale(parts, body_speed);
+        let (mut dt, dt_limit) = self.choose_dt_for_speed(self.ws.speed, body_speed);
         if dt < self.cfg.time.dt_min {
             return Err(StepError::TimeStepCollapse { t, dt, limit: dt_limit });
         }

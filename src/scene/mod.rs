@@ -452,6 +452,18 @@ pub struct ModifiedOptions {
     /// Lowest gauge pressure (Pa) the solved pressure may take where the fluid has a free
     /// surface (None: no floor). See `isph::pressure::apply_pressure_floor`.
     pub pressure_floor: Option<f64>,
+    /// Relaxation time τ (s) of the divergence the last projection left: the PPE source feeds
+    /// the divergence of uⁿ back as ∇·uⁿ/max(dt, τ_eff) instead of ∇·uⁿ/dt, τ_eff = min(τ, h/V)
+    /// (V the fastest particle's or body's speed), with the part a
+    /// divergence-free flow acquires by moving, −dt ∇u:∇uᵀ, kept in full through its explicit
+    /// value (see `isph::correct::ppe_source_modified`); with it the density term's
+    /// coefficient scales as (dt/dt_ref)², so that its pressure does not depend on the step
+    /// either (`isph::correct::density_coefficient`). 0 (the default): off, ∇·uⁿ/dt and dt/dt_ref.
+    /// 4e-3 s (the default `time.dt_max` and `density_invariance_dt`) leaves a run at dt_max as
+    /// it was and makes the Heinrich gauges converge as dt shrinks; it is not the default
+    /// because Taylor–Green at half the step then ends 5.3 % high (VALIDATION.md, "Divergence
+    /// relaxation").
+    pub divergence_relaxation: f64,
 }
 
 impl Default for ModifiedOptions {
@@ -483,6 +495,7 @@ impl Default for ModifiedOptions {
             projection: Projection::Approximate,
             projection_tol: 1e-3,
             pressure_floor: Some(0.0),
+            divergence_relaxation: 0.0,
         }
     }
 }

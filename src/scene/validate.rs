@@ -124,6 +124,7 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     non_negative!("modified.shifting", s.modified.shifting);
     non_negative!("modified.shift_cap", s.modified.shift_cap);
     non_negative!("paper.dt", s.paper.dt);
+    non_negative!("modified.divergence_relaxation", s.modified.divergence_relaxation);
     let m = &s.modified;
     if m.projection_tol.is_finite() && !(m.projection_tol > 0.0 && m.projection_tol < 1.0) {
         bad("modified.projection_tol", format!("must lie in (0, 1) (got {})", m.projection_tol));
