@@ -366,3 +366,38 @@ fn relaxed_and_mirrored_block_and_4m_gauge_hold_at_a_quarter_step() {
         assert!(e <= 0.03, "{name} moved {:.1} % from the default to the quarter step ({d} → {q})", 100.0 * e);
     }
 }
+
+/// Lind et al. (2012)'s anti-pairing factor in shifting (`modified.shift_anti_pairing`) on the
+/// ten-period standing wave of issue #12 (`standing_wave_small.ron`, ka = 0.05, 12 s): without
+/// it the particles of the slow flow pair up (mean nearest-neighbour spacing 0.66–0.68 dx at 8–12 s), the
+/// density term spreads the pairs, and the water expands: the potential energy that no longer
+/// oscillates with the wave (its smallest excess over the last half period) is +19.95 J/m
+/// and E rises at most +31.6 J/m, against +6.65 and +13.8 J/m with R = 0.2 (nearest
+/// neighbours at 0.90–0.88 dx). The issue's own bound (E never more than 1 % of the 0.62 J/m wave
+/// energy above its start) is far from met by either (VALIDATION.md, "Standing wave over ten
+/// periods").
+#[test]
+fn anti_pairing_keeps_the_ten_period_standing_wave_from_expanding() {
+    let mut floor = Vec::new();
+    let mut rise = Vec::new();
+    for (name, r) in [("off", "0"), ("lind", "0.2")] {
+        let set = [format!("modified.shift_anti_pairing={r}")];
+        let set: Vec<&str> = set.iter().map(|s| s.as_str()).collect();
+        let loaded = scene("standing_wave_small.ron", &set, None, None);
+        let out = run_ok(&loaded, &format!("energy_anti_pairing_{name}"));
+        let path = out.join("energy.csv");
+        let (t, pe) = (column(&path, "t"), column(&path, "pe"));
+        assert!(*t.last().unwrap() > 11.99, "{name}: the run must reach 12 s");
+        let pe_floor =
+            t.iter().zip(&pe).filter(|(t, _)| **t >= 11.4).map(|(_, p)| p - pe[0]).fold(f64::INFINITY, f64::min);
+        floor.push(pe_floor);
+        rise.push(summary(&out)["energy"]["fluid_max_rise"].as_f64().unwrap());
+    }
+    assert!(
+        floor[1] < 0.5 * floor[0],
+        "PE floor over the last half period: {} without, {} with R = 0.2",
+        floor[0],
+        floor[1]
+    );
+    assert!(rise[1] < 0.6 * rise[0], "largest rise of E: {} without, {} with R = 0.2", rise[0], rise[1]);
+}

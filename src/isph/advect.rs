@@ -8,7 +8,9 @@ use rayon::prelude::*;
 impl Solver {
     /// xⁿ⁺¹ = xⁿ + dt/2 (uⁿ + uⁿ⁺¹) + δr, with velocity-scaled Fickian shifting
     /// δr_i = −A h |u_i| dt ∇C_i (Skillen et al. 2013), capped at `shift_cap`·dx and made
-    /// tangential, (I − n⊗n) δr, on and next to the free surface (Lind et al. 2012).
+    /// tangential, (I − n⊗n) δr, on and next to the free surface (Lind et al. 2012). ∇C_i here
+    /// carries Lind et al.'s anti-pairing factor (`ws.grad_c_shift`, see `detect_surface`); the
+    /// normal n is the plain −∇C/|∇C|.
     pub(crate) fn advect(&mut self, parts: &mut Particles, dt: f64, shift: bool) {
         let nf = parts.nf;
         let a = if shift { self.cfg.modified.shifting } else { 0.0 };
@@ -18,6 +20,7 @@ impl Solver {
         let ws = &mut self.ws;
         let (vel, flag) = (&parts.vel, &parts.flag);
         let (pos0, vel0, grad_c, normal, near_surface) = (&ws.pos0, &ws.vel0, &ws.grad_c, &ws.normal, &ws.near_surface);
+        let grad_cs = &ws.grad_c_shift;
         parts.pos[..nf].par_iter_mut().zip(ws.shift.par_iter_mut()).enumerate().for_each(|(i, (x, shift))| {
             let (u0, u1) = (vel0[i], vel[i]);
             let ud = if symplectic { u1 } else { [0.5 * (u0[0] + u1[0]), 0.5 * (u0[1] + u1[1])] };
@@ -27,7 +30,8 @@ impl Solver {
                 let speed = (u1[0] * u1[0] + u1[1] * u1[1]).sqrt();
                 let d = a * h * speed * dt;
                 let gc = grad_c[i];
-                let mut s = [-d * gc[0], -d * gc[1]];
+                let gs = grad_cs[i];
+                let mut s = [-d * gs[0], -d * gs[1]];
                 let n = if flag[i] == SurfaceFlag::Surface {
                     let l = (gc[0] * gc[0] + gc[1] * gc[1]).sqrt().max(1e-30);
                     Some([-gc[0] / l, -gc[1] / l])

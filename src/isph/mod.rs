@@ -200,6 +200,7 @@ pub(crate) struct Workspace {
     pub lmat: Vec<[f64; 4]>,
     /// Σ_j V_j ∇W_ij (concentration gradient), for shifting and surface normals.
     pub grad_c: Vec<[f64; 2]>,
+    pub grad_c_shift: Vec<[f64; 2]>,
     pub normal: Vec<[f64; 2]>,
     pub near_surface: Vec<bool>,
     /// Away from walls, with a kernel sum C_i = Σ_j V_j W_ij at or above
@@ -327,6 +328,7 @@ impl Solver {
         ws.div_r.resize(nf, 0.0);
         ws.lmat.resize(nf, [1.0, 0.0, 0.0, 1.0]);
         ws.grad_c.resize(nf, [0.0; 2]);
+        ws.grad_c_shift.resize(nf, [0.0; 2]);
         ws.normal.resize(nf, [0.0; 2]);
         ws.near_surface.resize(nf, false);
         ws.mu.resize(nf, self.cfg.mu);

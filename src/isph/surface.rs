@@ -16,6 +16,11 @@ impl Solver {
     ///   L_i Σ_j V_j (f_j − f_i)∇W_ij is exact for linear f (Bonet & Lok 1999); identity
     ///   where det M_i < 0.1,
     /// - ∇C_i = Σ_j V_j ∇W_ij, whose direction gives the surface normal n = −∇C/|∇C|,
+    /// - the gradient that drives shifting, Σ_j V_j (1 + R (W_ij/W(dx))⁴) ∇W_ij with
+    ///   R = `modified.shift_anti_pairing` (Lind et al. 2012, eq. 13, after Monaghan 2000's
+    ///   anti-clumping term): ∇W vanishes as r → 0, so without the factor two particles that
+    ///   come within a fraction of dx hardly push each other apart, and the water's particles
+    ///   pair up (VALIDATION.md, "Standing wave over ten periods"),
     /// - C_i = Σ_j V_j W_ij: a particle away from walls with C_i ≥ `surface_max_concentration`
     ///   has a full support and is never a surface particle. Clustered particles inside the fluid have
     ///   ∇·r < 1.5 but C ≈ 1 (up to 1.3); flagged, they held P ≈ 0 inside water at 3–5 kPa,
@@ -43,6 +48,9 @@ impl Solver {
         // Heinrich block's top) reach the kernel-sum bound without a support full of fluid.
         let min_fluid_neighbours = 0.5 * lattice_neighbours(self.cfg.kernel.support() / self.cfg.dx) as f64;
         let c_min = self.cfg.modified.surface_min_concentration;
+        let pair_r =
+            if self.cfg.scheme == crate::scene::Scheme::Modified { self.cfg.modified.shift_anti_pairing } else { 0.0 };
+        let inv_wdx = 1.0 / self.cfg.kernel.w(self.cfg.dx);
         let ws = &mut self.ws;
         ws.full_support.resize(parts.nf, false);
         ws.touches_body.resize(parts.nf, false);
@@ -55,8 +63,10 @@ impl Solver {
             .zip(ws.div_r.par_iter_mut())
             .zip(ws.lmat.par_iter_mut())
             .zip(ws.grad_c.par_iter_mut())
+            .zip(ws.grad_c_shift.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (((((flag, body), full), divr), lmat), gc))| {
+            .for_each(|(i, ((((((flag, body), full), divr), lmat), gc), gcs))| {
+                let mut cs_grad = [0.0; 2];
                 let (mut d, mut m, mut c, mut cs, mut walls) = (0.0, [0.0; 4], [0.0; 2], 0.0, false);
                 *body = false;
                 let (mut cs_fluid, mut n_fluid) = (0.0, 0usize);
@@ -79,9 +89,15 @@ impl Solver {
                     m[3] -= v * p.ry * g[1];
                     c[0] += v * g[0];
                     c[1] += v * g[1];
+                    if pair_r > 0.0 {
+                        let f = 1.0 + pair_r * (p.w * inv_wdx).powi(4);
+                        cs_grad[0] += f * v * g[0];
+                        cs_grad[1] += f * v * g[1];
+                    }
                 }
                 *divr = d;
                 *gc = c;
+                *gcs = if pair_r > 0.0 { cs_grad } else { c };
                 let sparse = use_divr && cs < c_min;
                 // Next to a wall the bound is on the fluid's own kernel sum: the sum with the
                 // walls removed the surface flag where a free surface meets a wall across a

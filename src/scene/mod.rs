@@ -408,6 +408,14 @@ pub struct ModifiedOptions {
     pub shifting: f64,
     /// Cap on one step's shift, in units of dx.
     pub shift_cap: f64,
+    /// R of the anti-pairing factor 1 + R (W_ij/W(dx))⁴ in the concentration gradient that
+    /// drives shifting (Lind et al. 2012 use R = 0.2; see `isph::surface`); 0 (the default)
+    /// leaves Σ_j V_j ∇W_ij. Without it a slow flow's particles pair up and the water expands
+    /// (the ten-period standing wave gains +31.6 J/m, +13.8 with R = 0.2); it is not the default
+    /// because the pressure then does the lifting that shifting did on the 3 s standing wave,
+    /// and the relaxed and mirrored Heinrich runs lose their 3 % at a quarter step
+    /// (VALIDATION.md, "Standing wave over ten periods").
+    pub shift_anti_pairing: f64,
     /// Density-invariance term α·(ρ0 − ρ_sum)/(ρ0 dt²) added to the PPE source (0 = off):
     /// each step it removes about the fraction α of the density error that the
     /// divergence-free projection lets build up. With the former default 0.01 the water over
@@ -482,6 +490,7 @@ impl Default for ModifiedOptions {
             kernel_correction: true,
             shifting: 2.0,
             shift_cap: 0.1,
+            shift_anti_pairing: 0.0,
             density_invariance: 0.05,
             density_invariance_dt: 4.0e-3,
             density_invariance_in_films: false,

@@ -123,6 +123,7 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     non_negative!("modified.density_invariance_dt", s.modified.density_invariance_dt);
     non_negative!("modified.shifting", s.modified.shifting);
     non_negative!("modified.shift_cap", s.modified.shift_cap);
+    non_negative!("modified.shift_anti_pairing", s.modified.shift_anti_pairing);
     non_negative!("paper.dt", s.paper.dt);
     non_negative!("modified.divergence_relaxation", s.modified.divergence_relaxation);
     let m = &s.modified;
