@@ -17,7 +17,7 @@ impl Solver {
     ///   where det M_i < 0.1,
     /// - ∇C_i = Σ_j V_j ∇W_ij, whose direction gives the surface normal n = −∇C/|∇C|,
     /// - the gradient that drives shifting, Σ_j V_j (1 + R (W_ij/W(dx))⁴) ∇W_ij with
-    ///   R = `modified.shift_anti_pairing` (Lind et al. 2012, eq. 13, after Monaghan 2000's
+    ///   R = `modified.shift_anti_pairing` (Lind et al. 2012, after Monaghan 2000's
     ///   anti-clumping term): ∇W vanishes as r → 0, so without the factor two particles that
     ///   come within a fraction of dx hardly push each other apart, and the water's particles
     ///   pair up (VALIDATION.md, "Standing wave over ten periods"),
