@@ -30,6 +30,11 @@ fn ledger_closes_on_a_standing_wave() {
     assert!(en["residual_max_relative"].as_f64().unwrap() < 1e-12, "ledger does not close: {en}");
     let total: f64 = col("w_pressure").iter().sum();
     assert!((en["pressure"].as_f64().unwrap() - total).abs() <= 1e-6 * total.abs().max(1.0));
+    // The surface's share of the pressure work is summed like the stages, and a wave's
+    // surface particles do take some.
+    let surface: f64 = col("w_pressure_surface").iter().sum();
+    assert!((en["pressure_surface"].as_f64().unwrap() - surface).abs() <= 1e-6 * surface.abs().max(1.0));
+    assert!(col("w_pressure_surface").iter().any(|&w| w != 0.0), "no pressure work on the free surface booked");
     // Nothing moves but the fluid: no work on bodies, and gravity's work on the velocities
     // returns as the drift's potential energy up to O(dt²) per step.
     assert!(col("w_to_bodies").iter().all(|&w| w == 0.0));

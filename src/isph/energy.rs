@@ -38,6 +38,12 @@ pub struct Works {
     pub to_bodies: f64,
     /// ΔE of the fluid less the stage entries (round-off, and periodic wrapping).
     pub residual: f64,
+    /// The part of `pressure` done on free-surface particles (the PPE's Dirichlet rows): a
+    /// share of that entry, not a stage of its own. In a continuum the surface layer's work
+    /// is what the water below transmits to it; a discrete surface that takes more than the
+    /// interior gives is where the pressure creates energy (VALIDATION.md, "Standing wave
+    /// over ten periods").
+    pub pressure_surface: f64,
 }
 
 impl Works {
@@ -55,6 +61,7 @@ impl Works {
         self.shifting += o.shifting;
         self.to_bodies += o.to_bodies;
         self.residual += o.residual;
+        self.pressure_surface += o.pressure_surface;
     }
 }
 
@@ -83,7 +90,7 @@ impl EnergyStep {
     }
 
     /// Column names of `energy.csv` after `t`, in the order of [`EnergyStep::row`].
-    pub const COLUMNS: [&'static str; 14] = [
+    pub const COLUMNS: [&'static str; 15] = [
         "dt",
         "ke",
         "pe",
@@ -98,10 +105,11 @@ impl EnergyStep {
         "pe_shifting",
         "w_to_bodies",
         "residual",
+        "w_pressure_surface",
     ];
 
     /// The values of one `energy.csv` row (dt first).
-    pub fn row(&self, dt: f64) -> [f64; 14] {
+    pub fn row(&self, dt: f64) -> [f64; 15] {
         [
             dt,
             self.ke,
@@ -117,6 +125,7 @@ impl EnergyStep {
             self.w.shifting,
             self.w.to_bodies,
             self.w.residual,
+            self.w.pressure_surface,
         ]
     }
 }
