@@ -20,7 +20,8 @@ impl Solver {
         let ws = &mut self.ws;
         let (vel, flag) = (&parts.vel, &parts.flag);
         let (pos0, vel0, grad_c, normal, near_surface) = (&ws.pos0, &ws.vel0, &ws.grad_c, &ws.normal, &ws.near_surface);
-        let grad_cs = &ws.grad_c_shift;
+        // With the anti-pairing factor off, shifting's gradient is ∇C itself.
+        let grad_cs = if self.cfg.modified.shift_anti_pairing > 0.0 { &ws.grad_c_shift } else { grad_c };
         parts.pos[..nf].par_iter_mut().zip(ws.shift.par_iter_mut()).enumerate().for_each(|(i, (x, shift))| {
             let (u0, u1) = (vel0[i], vel[i]);
             let ud = if symplectic { u1 } else { [0.5 * (u0[0] + u1[0]), 0.5 * (u0[1] + u1[1])] };

@@ -169,7 +169,23 @@ impl Sums {
     /// a uniform acceleration `a` that every particle felt, and W_rest = Σ m ū·(u_b − u_a − a dt),
     /// the work of everything else the stage did.
     pub(crate) fn split_work(&mut self, m: f64, ua: &[[f64; 2]], ub: &[[f64; 2]], a: [f64; 2], dt: f64) -> [f64; 2] {
+        self.split_work_over(m, ua, ub, a, dt, |_| true)
+    }
+
+    /// [`Sums::split_work`] over the particles for which `take` holds.
+    pub(crate) fn split_work_over(
+        &mut self,
+        m: f64,
+        ua: &[[f64; 2]],
+        ub: &[[f64; 2]],
+        a: [f64; 2],
+        dt: f64,
+        take: impl Fn(usize) -> bool + Sync,
+    ) -> [f64; 2] {
         self.sum2(ua.len().min(ub.len()), |i| {
+            if !take(i) {
+                return [0.0, 0.0];
+            }
             let um = [0.5 * (ua[i][0] + ub[i][0]), 0.5 * (ua[i][1] + ub[i][1])];
             let du = [ub[i][0] - ua[i][0] - dt * a[0], ub[i][1] - ua[i][1] - dt * a[1]];
             [m * dt * (um[0] * a[0] + um[1] * a[1]), m * (um[0] * du[0] + um[1] * du[1])]

@@ -200,7 +200,8 @@ pub(crate) struct Workspace {
     pub lmat: Vec<[f64; 4]>,
     /// Σ_j V_j ∇W_ij (concentration gradient), for shifting and surface normals.
     pub grad_c: Vec<[f64; 2]>,
-    /// The same with the anti-pairing factor (`modified.shift_anti_pairing`), for shifting.
+    /// The same with the anti-pairing factor, for shifting; written only where
+    /// `modified.shift_anti_pairing` > 0.
     pub grad_c_shift: Vec<[f64; 2]>,
     pub normal: Vec<[f64; 2]>,
     pub near_surface: Vec<bool>,

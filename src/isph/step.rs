@@ -227,15 +227,8 @@ impl Solver {
         let wv_implicit =
             if implicit { ws.sums.split_work(m, &ws.u_corr, &parts.vel[..nf], [0.0; 2], dt)[1] } else { 0.0 };
         let flag = &parts.flag;
-        let (ua, ub) = (&ws.u_star, corrected);
-        e.w.pressure_surface = ws.sums.sum2(nf, |i| {
-            if flag[i] != SurfaceFlag::Surface {
-                return [0.0, 0.0];
-            }
-            let um = [0.5 * (ua[i][0] + ub[i][0]), 0.5 * (ua[i][1] + ub[i][1])];
-            let du = [ub[i][0] - ua[i][0] - dt * g_correct[0], ub[i][1] - ua[i][1] - dt * g_correct[1]];
-            [m * (um[0] * du[0] + um[1] * du[1]), 0.0]
-        })[0];
+        e.w.pressure_surface =
+            ws.sums.split_work_over(m, &ws.u_star, corrected, g_correct, dt, |i| flag[i] == SurfaceFlag::Surface)[1];
         e.w.viscous = wv + wv_implicit;
         e.w.pressure = wp;
         e.w.gravity = wg1 + wg2;

@@ -97,7 +97,9 @@ impl Solver {
                 }
                 *divr = d;
                 *gc = c;
-                *gcs = if pair_r > 0.0 { cs_grad } else { c };
+                if pair_r > 0.0 {
+                    *gcs = cs_grad;
+                }
                 let sparse = use_divr && cs < c_min;
                 // Next to a wall the bound is on the fluid's own kernel sum: the sum with the
                 // walls removed the surface flag where a free surface meets a wall across a
