@@ -406,3 +406,141 @@ fn anti_pairing_keeps_the_ten_period_standing_wave_from_expanding() {
     );
     assert!(rise[1] < 0.6 * rise[0], "largest rise of E: {} without, {} with R = 0.2", rise[0], rise[1]);
 }
+
+/// `modified.divergence: Adjoint`, the negative adjoint of the renormalised pressure gradient
+/// on the rows in the bulk of the fluid (no free-surface particle and no body in the support;
+/// the plain divergence elsewhere), meets issue #12's still-water target: 10 s at rest,
+/// v_max < 5e-3 m/s, bottom pressure within 1 %, E never above its start (the defaults: 0.76
+/// m/s and +34 J/m, `still_water_ten_seconds`, ignored).
+#[test]
+fn adjoint_divergence_holds_still_water_for_ten_seconds() {
+    still_water_ten_seconds_with(&["modified.divergence=Adjoint"], "energy_still_10s_adjoint");
+}
+
+/// With the adjoint divergence a coarse Martin & Moyce dam break (dx 0.04, 3 s) at the
+/// default step and at half of it stays below its initial energy through the collapse and the
+/// far-wall impact (the defaults rise +703 J/m at the default step) and keeps its front (lagged
+/// NSE ≥ 0.99, the coarse ladder test's bound). At a quarter of the step it still stops, at
+/// 2.83 s, and at dx 0.02 the two steps' fronts differ by 1.12 % (VALIDATION.md, "A standing
+/// wave started flat, the adjoint divergence and a compatible gradient").
+#[test]
+fn adjoint_divergence_keeps_a_dam_break_below_its_initial_energy() {
+    use slidewave::compare::{compare, read_series, CompareOptions};
+    for (name, extra) in [("default", &[][..]), ("half", &["time.cfl=0.175", "time.dt_max=2e-3"][..])] {
+        let set: Vec<&str> = ["modified.divergence=Adjoint"].iter().chain(extra).copied().collect();
+        let loaded = scene("dam_break_martin_moyce.ron", &set, Some(0.04), Some(3.0));
+        let out = run_ok(&loaded, &format!("energy_mm_adjoint_{name}"));
+        let e = column(&out.join("energy.csv"), "e");
+        let rise = e.iter().map(|v| v - e[0]).fold(f64::MIN, f64::max);
+        let obs = read_series(&data_dir().join("dam_break/martin_moyce_1952_n2-2_front.csv"), Some("T"), "Z").unwrap();
+        let sim = read_series(&out.join("front.csv"), Some("t"), "front").unwrap();
+        let opts =
+            CompareOptions { time_scale: (2.0 * 9.81f64).sqrt(), value_scale: 1.0, time_shift: 0.0, fit_lag: true };
+        let (_, lagged) = compare(&obs, &sim, &opts).unwrap().lagged.unwrap();
+        eprintln!(
+            "M&M dx 0.04, adjoint divergence, {name} step: largest rise of E {rise:+.4} J/m of {:.1}, lagged NSE {:.4}",
+            e[0], lagged.nse
+        );
+        assert!(rise <= 1e-6 * e[0], "{name} step: fluid energy rose by {rise} J/m");
+        assert!(lagged.nse >= 0.99, "{name} step: lagged NSE {}", lagged.nse);
+    }
+}
+
+/// With the adjoint divergence the pressure does negative work on Taylor–Green (40², Re = 100,
+/// to t = 1), at the default step and at half of it: issue #12's W_p ≤ 0. The vortex then
+/// decays too fast (amplitude −22 % against the defaults' +4.2 %): the adjoint of the
+/// renormalised gradient is not Galilean invariant where the particles are disordered, and
+/// the projection takes out motion relative to the disorder (VALIDATION.md). Only the sign of
+/// the work is asserted.
+#[test]
+fn adjoint_divergence_makes_the_taylor_green_pressure_work_negative() {
+    for (name, step) in [("default", "cfl: 0.35, dt_max: 4.0e-3"), ("half", "cfl: 0.175, dt_max: 2.0e-3")] {
+        let loaded = scene_text(
+            &format!("energy_taylor_green_adjoint_{name}"),
+            &format!(
+                "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
+                fluid: (density: 1000.0, viscosity: 10.0),
+                periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
+                initial_velocity: TaylorGreen(u0: 1.0, l: 1.0), time: ({step}),
+                modified: (divergence: Adjoint),
+                regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])"
+            ),
+        );
+        let out = run_ok(&loaded, &format!("energy_taylor_green_adjoint_{name}"));
+        let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
+        let ke = column(&out.join("energy.csv"), "ke");
+        eprintln!(
+            "Taylor–Green 40², adjoint divergence, {name} step: pressure work {wp:+.2} J/m, KE(1)/KE(0) {:.4}",
+            ke.last().unwrap() / ke[0]
+        );
+        assert!(wp < 0.0, "{name} step: the pressure did {wp} J/m of positive work");
+    }
+}
+
+/// With the adjoint divergence Monaghan's elliptical drop keeps its semi-axes within 2 % of the
+/// exact ODE (issue #12's bound; the defaults' minor axis ends 5.3 % long): in the bulk the
+/// divergence is, like the renormalised one, exact for the drop's linear strain. Its kinetic
+/// energy strays by more than the issue's 1 % (2–3 %, a particle thrown off the tip at the end),
+/// which is reported, not asserted.
+#[test]
+fn adjoint_divergence_follows_the_elliptical_drop() {
+    let (ea, eb, eke) = elliptical_drop_errors("drop_adjoint", &["modified.divergence=Adjoint"]);
+    eprintln!("elliptical drop, adjoint divergence: kinetic energy off by up to {:.2} %", 100.0 * eke);
+    assert!(ea < 0.02 && eb < 0.02, "semi-axes off by {ea}, {eb}");
+}
+
+/// Taylor–Green (40², Re = 100, to t = 1, the density term off as in the ladder) with the
+/// compatible gradient (`modified.gradient: Compatible`: antisymmetric pair weights in the
+/// bulk whose rows sum to zero, the PPE source's divergence their exact adjoint): issue
+/// #12's three targets, the amplitude within 5 % of e^(−8π²t/Re), the pressure's work ≤ 0,
+/// and the default and half step within 2 % of each other (measured −0.50 / +0.15 %, W_p −8.0
+/// / −5.8 J/m; the renormalised gradient +7.8 % with W_p +32.7). With the density term on
+/// (α = 0.05) its pressure, which the adjoint identity does not cover, does +13 J/m and the
+/// amplitude ends −4.9 % (VALIDATION.md).
+#[test]
+fn compatible_gradient_meets_the_taylor_green_targets() {
+    let mut amp = Vec::new();
+    for (name, step) in [("default", "cfl: 0.35, dt_max: 4.0e-3"), ("half", "cfl: 0.175, dt_max: 2.0e-3")] {
+        let loaded = scene_text(
+            &format!("energy_taylor_green_compatible_{name}"),
+            &format!(
+                "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
+                fluid: (density: 1000.0, viscosity: 10.0),
+                periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
+                initial_velocity: TaylorGreen(u0: 1.0, l: 1.0), time: ({step}),
+                modified: (gradient: Compatible, density_invariance: 0.0),
+                regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])"
+            ),
+        );
+        let out = run_ok(&loaded, &format!("energy_taylor_green_compatible_{name}"));
+        let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
+        let (t, ke) = (times(&out.join("energy.csv")), column(&out.join("energy.csv"), "ke"));
+        let exact = (-8.0 * std::f64::consts::PI.powi(2) * t.last().unwrap() / 100.0).exp();
+        let a = (ke.last().unwrap() / ke[0]).sqrt() / exact - 1.0;
+        eprintln!(
+            "Taylor–Green 40², compatible gradient, {name} step: amplitude {:+.2} %, pressure work {wp:+.2} J/m",
+            100.0 * a
+        );
+        assert!(wp <= 0.0, "{name} step: the pressure did {wp} J/m of positive work");
+        assert!(a.abs() < 0.05, "{name} step: amplitude off by {a}");
+        amp.push(a);
+    }
+    assert!(((1.0 + amp[1]) / (1.0 + amp[0]) - 1.0).abs() < 0.02, "the two steps differ: {amp:?}");
+}
+
+/// With the compatible gradient Monaghan's elliptical drop meets issue #12's target at the
+/// default step: semi-axes within 2 % of the exact ODE and kinetic energy within 1 % (measured
+/// 0.28 / 0.58 % and 0.61 %; the defaults 0.33 / 5.3 % and 3.3 %). At a quarter of the step
+/// the semi-axes stay within 0.8 % and the kinetic energy strays 1.06 %, which is reported,
+/// not asserted.
+#[test]
+fn compatible_gradient_follows_the_elliptical_drop() {
+    for (name, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])] {
+        let set: Vec<&str> = ["modified.gradient=Compatible"].iter().chain(extra).copied().collect();
+        let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_compatible_{name}"), &set);
+        assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
+        if name == "default" {
+            assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
+        }
+    }
+}

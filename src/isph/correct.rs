@@ -98,6 +98,18 @@ impl Solver {
         let inv_m0 = self.gradient_scale();
         let renormalised = self.cfg.modified.divergence == crate::scene::Divergence::Renormalised
             && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
+        let adjoint = self.cfg.modified.divergence == crate::scene::Divergence::Adjoint
+            && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
+        if adjoint {
+            let (us, lmat) = (&self.ws.u_star, &self.ws.lmat);
+            self.ws.lt_u.par_iter_mut().enumerate().for_each(|(i, w)| {
+                let (u, l) = (us[i], lmat[i]);
+                *w = [l[0] * u[0] + l[2] * u[1], l[1] * u[0] + l[3] * u[1]];
+            });
+        }
+        let (lt_u, near_surface, touches_body) = (&self.ws.lt_u, &self.ws.near_surface, &self.ws.touches_body);
+        let compatible = self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible;
+        let (lambda, bulk) = (&self.ws.lambda, &self.ws.bulk);
         let wd = self.cfg.modified.wall_divergence;
         let mirror_all = wd == crate::scene::WallDivergence::MirrorAll;
         let mirror_fixed = wd == crate::scene::WallDivergence::Mirror;
@@ -180,6 +192,44 @@ impl Solver {
                     let l = lmat[i];
                     div = l[0] * t[0] + l[1] * t[1] + l[2] * t[2] + l[3] * t[3];
                 }
+                if compatible && bulk[i] {
+                    // (D u)_i = Σ_k V w_ik·u_k + V (Σ_j q_ij)·u_i (`isph::compatible`).
+                    let (li, lam_i) = (lmat[i], lambda[i]);
+                    let (mut sum_q, mut d) = ([0.0; 2], 0.0);
+                    for p in nl.of(i) {
+                        let j = p.j as usize;
+                        if j == i || j >= nf {
+                            continue;
+                        }
+                        let g = p.grad();
+                        let q = super::compatible::pair_weight(li, lmat[j], bulk[j], g, p.w, lam_i, lambda[j]);
+                        sum_q[0] += q[0];
+                        sum_q[1] += q[1];
+                        let w = if bulk[j] {
+                            q
+                        } else if flag[j] == SurfaceFlag::Isolated {
+                            [0.0; 2]
+                        } else {
+                            super::compatible::l_grad(lmat[j], g)
+                        };
+                        d += w[0] * us[j][0] + w[1] * us[j][1];
+                    }
+                    div = v * (d + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
+                }
+                if adjoint && flag[i] == SurfaceFlag::Interior && !near_surface[i] && !touches_body[i] {
+                    let wi = lt_u[i];
+                    div = 0.0;
+                    for p in nl.of(i) {
+                        let j = p.j as usize;
+                        if j >= nf || j == i {
+                            continue;
+                        }
+                        // An isolated particle has no gradient row, so no column of G holds it.
+                        let wj = if flag[j] == SurfaceFlag::Isolated { [0.0, 0.0] } else { lt_u[j] };
+                        let g = p.grad();
+                        div += v * ((wj[0] + wi[0]) * g[0] + (wj[1] + wi[1]) * g[1]);
+                    }
+                }
                 *carry = a_fluid >= super::pressure::ROW_SUPPORT * (a_fluid + a_wall);
                 let wall = if *carry || !off.with_acceleration() { wall_a } else { wall_0 };
                 *b = -div / dt + wall;
@@ -220,10 +270,12 @@ impl Solver {
         let g_isolated = if gravity_after { g } else { [0.0, 0.0] };
         let gadd = if gravity_after && !self.split() { g } else { [0.0, 0.0] };
         let symmetric = self.cfg.modified.gradient == crate::scene::PressureGradient::Symmetric;
+        let compatible = self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible;
         let inv_m0 = self.gradient_scale();
         let off = self.solve_wall_offset();
         let this = &*self;
         let (nl, us, lmat, vel0) = (&this.nl, &this.ws.u_star, &this.ws.lmat, &this.ws.vel0);
+        let (lambda, bulk) = (&this.ws.lambda, &this.ws.bulk);
         let (p, flag, wacc) = (&parts.p, &parts.flag, &parts.wall_acc);
         parts.vel[..nf]
             .par_iter_mut()
@@ -253,7 +305,40 @@ impl Solver {
                         s[1] += v * (base + dp) * gw[1];
                     }
                     let l = if symmetric { [inv_m0, 0.0, 0.0, inv_m0] } else { lmat[i] };
-                    let gp = [l[0] * s[0] + l[1] * s[1], l[2] * s[0] + l[3] * s[1]];
+                    let mut gp = [l[0] * s[0] + l[1] * s[1], l[2] * s[0] + l[3] * s[1]];
+                    if compatible && bulk[i] {
+                        // Fluid pairs with q_ij; the walls' terms as in the renormalised form.
+                        let (li, lam_i) = (lmat[i], lambda[i]);
+                        let (mut sf, mut sw) = ([0.0; 2], [0.0; 2]);
+                        for q in nl.of(i) {
+                            let j = q.j as usize;
+                            if j == i {
+                                continue;
+                            }
+                            if j < nf {
+                                let w = super::compatible::pair_weight(
+                                    li,
+                                    lmat[j],
+                                    bulk[j],
+                                    q.grad(),
+                                    q.w,
+                                    lam_i,
+                                    lambda[j],
+                                );
+                                let dp = p[j] - p[i];
+                                sf[0] += v * dp * w[0];
+                                sf[1] += v * dp * w[1];
+                            } else {
+                                let a = off.at(wacc[j - nf], carry);
+                                let dp = -rho0 * (a[0] * q.rx + a[1] * q.ry);
+                                let gw = q.grad();
+                                sw[0] += v * dp * gw[0];
+                                sw[1] += v * dp * gw[1];
+                            }
+                        }
+                        let lw = super::compatible::l_grad(li, sw);
+                        gp = [sf[0] + lw[0], sf[1] + lw[1]];
+                    }
                     *u = [us[i][0] + dt * (gadd[0] - gp[0] / rho0), us[i][1] + dt * (gadd[1] - gp[1] / rho0)];
                 }
                 let du = [u[0] - vel0[i][0], u[1] - vel0[i][1]];

@@ -12,6 +12,7 @@
 
 mod added_mass;
 mod advect;
+mod compatible;
 mod correct;
 pub mod energy;
 mod paper;
@@ -195,6 +196,19 @@ pub(crate) struct Workspace {
     pub pos0: Vec<[f64; 2]>,
     pub vel0: Vec<[f64; 2]>,
     pub u_star: Vec<[f64; 2]>,
+    /// L_iᵀu*_i, for the adjoint divergence (`Divergence::Adjoint`).
+    pub lt_u: Vec<[f64; 2]>,
+    /// The compatible gradient (`isph::compatible`): λ, the bulk rows and which of them see
+    /// boundary particles, and the λ solve's right-hand side, Jacobi diagonal and CG vectors.
+    pub lambda: Vec<[f64; 2]>,
+    pub bulk: Vec<bool>,
+    pub bulk_walls: Vec<bool>,
+    pub pair_b: Vec<[f64; 2]>,
+    pub pair_diag: Vec<f64>,
+    pub pair_r: Vec<[f64; 2]>,
+    pub pair_z: Vec<[f64; 2]>,
+    pub pair_p: Vec<[f64; 2]>,
+    pub pair_ap: Vec<[f64; 2]>,
     pub div_r: Vec<f64>,
     /// Renormalisation matrix L_i = M_i^{-T}, row-major.
     pub lmat: Vec<[f64; 4]>,
@@ -327,6 +341,15 @@ impl Solver {
         ws.pos0.resize(nf, [0.0; 2]);
         ws.vel0.resize(nf, [0.0; 2]);
         ws.u_star.resize(nf, [0.0; 2]);
+        ws.lt_u.resize(nf, [0.0; 2]);
+        if self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible {
+            for v in [&mut ws.lambda, &mut ws.pair_b, &mut ws.pair_r, &mut ws.pair_z, &mut ws.pair_p, &mut ws.pair_ap] {
+                v.resize(nf, [0.0; 2]);
+            }
+            ws.pair_diag.resize(nf, 1.0);
+            ws.bulk.resize(nf, false);
+            ws.bulk_walls.resize(nf, false);
+        }
         ws.div_r.resize(nf, 0.0);
         ws.lmat.resize(nf, [1.0, 0.0, 0.0, 1.0]);
         ws.grad_c.resize(nf, [0.0; 2]);

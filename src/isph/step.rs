@@ -281,6 +281,12 @@ impl Solver {
         parts.permute_fluid(&ws.perm, &mut ws.scratch2, &mut ws.scratch1, &mut ws.scratch_flags);
         ws.reordered = true;
         ws.added.permute(&ws.perm, &mut ws.scratch1);
+        // The compatible gradient's λ is the next solve's first guess.
+        if ws.lambda.len() == ws.perm.len() {
+            ws.scratch2.clear();
+            ws.scratch2.extend(ws.perm.iter().map(|&i| ws.lambda[i as usize]));
+            ws.lambda.copy_from_slice(&ws.scratch2);
+        }
     }
 
     fn build_neighbours(&mut self, parts: &Particles) {
@@ -302,7 +308,12 @@ impl Solver {
         rebuilt: bool,
     ) -> Result<(usize, bool), String> {
         self.refresh_added_mass(parts, bodies, centres, rebuilt)?;
+        // The loads take the total pressure: under the hydrostatic split the solve left the
+        // dynamic one, and a body loaded with it alone stayed where it stood (the Heinrich
+        // block at rest from t = 0).
+        self.exchange_hydrostatic(parts, false);
         self.body_loads(parts, centres);
+        self.exchange_hydrostatic(parts, true);
         let nb = bodies.bodies();
         let am = &mut self.ws.added;
         am.a_prev.clear();
@@ -333,6 +344,9 @@ impl Solver {
         }
         timed(&mut times.surface, || {
             self.detect_surface(parts, None);
+            if self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible {
+                self.compatible_weights(parts);
+            }
             self.surface_pressure(parts);
             self.exchange_hydrostatic(parts, true);
         });

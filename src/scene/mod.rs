@@ -276,6 +276,24 @@ pub enum InitialVelocity {
         a0: f64,
         center: P2,
     },
+    /// A linear standing wave η = a cos(k(x − x0)) cos(ωt), k = 2π/`wavelength`, over a bed at
+    /// y = `bed` under water `depth` deep, taken at ωt = π/2: the surface is flat (the lattice
+    /// as at rest, so the rest state's potential energy is the initial one) and all of the wave's
+    /// energy ¼ρga²L is kinetic, u = ∇φ with φ = (aω/(k sinh kd)) cosh(k(y − bed)) cos(k(x − x0)),
+    ///
+    ///   u = (aω/sinh kd) cosh(k(y − bed)) sin(k(x − x0)),
+    ///   v = −(aω/sinh kd) sinh(k(y − bed)) cos(k(x − x0)),
+    ///
+    /// with ω² = g k tanh(kd) (Dean & Dalrymple 1991, §4.4). Started from rest instead, the
+    /// wave's surface is the lattice cut by the cosine, a staircase one dx high.
+    StandingWave {
+        amplitude: f64,
+        wavelength: f64,
+        depth: f64,
+        bed: f64,
+        #[serde(default)]
+        x0: f64,
+    },
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
@@ -307,6 +325,11 @@ pub enum PressureGradient {
     /// stirs itself up where the free surface meets the walls (0.14 m/s after 10 s,
     /// VALIDATION.md, "Energy").
     Symmetric,
+    /// The renormalised gradient, with antisymmetric pair weights ½(L_i + L_j)∇W_ij +
+    /// W_ij(λ_j − λ_i) in the bulk of the fluid, λ making those rows' weights sum to zero; the
+    /// PPE source's divergence of the bulk rows is then its negative adjoint, whatever
+    /// `divergence` says (`isph::compatible`).
+    Compatible,
 }
 
 /// The velocity divergence of the PPE source.
@@ -318,6 +341,19 @@ pub enum Divergence {
     /// tr(L_i Σ_j V_j (u_j − u_i) ⊗ ∇W_ij), with the gradient's renormalisation L_i (Bonet &
     /// Lok 1999): exact for a linear u on any particle arrangement.
     Renormalised,
+    /// The negative adjoint of the renormalised pressure gradient G (with `gradient:
+    /// Renormalised`): −(Gᵀu)_i = Σ_j V_j (L_jᵀu_j + L_iᵀu_i)·∇W_ij over the fluid neighbours j
+    /// that have a gradient (isolated particles have none), on interior rows whose support holds
+    /// no free-surface particle and no body; the plain divergence on the others. On those rows
+    /// the projection's work −dt Σ V u*·G P is then dt Σ V P (−Gᵀu*), the pressure times the
+    /// divergence the PPE answers, where the renormalised gradient with the plain divergence
+    /// leaves a first-order term −dt Σ V u*·(G + Dᵀ) P of either sign with the hydrostatic P in
+    /// it. Next to the free surface the adjoint reads the surface's motion as a divergence (its
+    /// row sums there are the surface flux), so those rows keep the plain one. It is not
+    /// Galilean invariant where the particles are disordered (Σ_j V (L_i + L_j)∇W_ij ≠ 0), which
+    /// `gradient: Compatible` is (VALIDATION.md, "A standing wave started flat, the adjoint
+    /// divergence and a compatible gradient").
+    Adjoint,
 }
 
 /// How boundary particles enter the PPE source's divergence Σ_j V (u_j − u_i)·∇W_ij.

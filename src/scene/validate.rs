@@ -6,7 +6,7 @@
 use super::domain::{check_domain, Estimate, Limits, Problem};
 use super::geometry::{ccw, is_convex, solid_geometry};
 use super::locate::locate;
-use super::{Motion, Region, Rheology, Scene, SceneError, Scheme, Shape};
+use super::{InitialVelocity, Motion, Region, Rheology, Scene, SceneError, Scheme, Shape};
 use std::path::Path;
 
 /// One located problem of a scene.
@@ -97,6 +97,11 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
         positive!(&format!("output.wall_sensors.{i}.diameter"), w.diameter);
     }
     positive!("end_time", s.end_time);
+    if let InitialVelocity::StandingWave { amplitude, wavelength, depth, .. } = s.initial_velocity {
+        non_negative!("initial_velocity.amplitude", amplitude);
+        positive!("initial_velocity.wavelength", wavelength);
+        positive!("initial_velocity.depth", depth);
+    }
     positive!("width", s.width);
     positive!("fluid.density", s.fluid.density);
     non_negative!("fluid.viscosity", s.fluid.viscosity);
@@ -136,15 +141,22 @@ fn options(s: &Scene, out: &mut Vec<Problem>) {
     {
         bad("modified.projection", "Exact needs hydrostatic_split: true or gradient: Symmetric".into());
     }
+    if m.projection == crate::scene::Projection::Exact && m.gradient == crate::scene::PressureGradient::Compatible {
+        // The exact projection's operators are the renormalised and the symmetric gradient.
+        bad("modified.projection", "Exact does not take gradient: Compatible".into());
+    }
     if m.projection == crate::scene::Projection::Exact && m.wall_body_acceleration {
         // Its gradient has no wall term for a body's acceleration (see `isph::projection`).
         bad("modified.projection", "Exact does not take wall_body_acceleration: true".into());
     }
     if m.hydrostatic_split {
-        if m.gradient != crate::scene::PressureGradient::Renormalised {
+        if !matches!(
+            m.gradient,
+            crate::scene::PressureGradient::Renormalised | crate::scene::PressureGradient::Compatible
+        ) {
             bad(
                 "modified.hydrostatic_split",
-                "needs gradient: Renormalised (the sum-form gradient of a nonzero surface pressure is not consistent)"
+                "needs gradient: Renormalised or Compatible (the sum-form gradient of a nonzero surface pressure is not consistent)"
                     .into(),
             );
         }

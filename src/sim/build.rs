@@ -174,6 +174,10 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
                 [-u0 * a.cos() * b.sin(), u0 * a.sin() * b.cos()]
             }
             InitialVelocity::Strain { a0, center } => [a0 * (x[0] - center.0), -a0 * (x[1] - center.1)],
+            &InitialVelocity::StandingWave { amplitude, wavelength, depth, bed, x0 } => {
+                let g = (s.gravity.0 * s.gravity.0 + s.gravity.1 * s.gravity.1).sqrt();
+                standing_wave_velocity(amplitude, wavelength, depth, bed, x0, g, *x)
+            }
         };
     }
 
@@ -289,9 +293,47 @@ impl Built {
     }
 }
 
+/// The velocity of [`InitialVelocity::StandingWave`] at x: linear theory at the instant of a
+/// flat surface (see there).
+pub fn standing_wave_velocity(a: f64, wavelength: f64, d: f64, bed: f64, x0: f64, g: f64, x: [f64; 2]) -> [f64; 2] {
+    let k = 2.0 * PI / wavelength;
+    let omega = (g * k * (k * d).tanh()).sqrt();
+    let c = a * omega / (k * d).sinh();
+    let (z, s) = (k * (x[1] - bed), k * (x[0] - x0));
+    [c * z.cosh() * s.sin(), -c * z.sinh() * s.cos()]
+}
+
 #[cfg(test)]
 mod tests {
     use crate::isph::NoBodies;
+
+    /// Linear theory's standing wave at the instant of a flat surface: divergence- and
+    /// curl-free, no flow through the bed, the surface moving at −aω cos(k(x − x0)), and the
+    /// particles of `standing_wave_flat.ron` carrying ¼ρga²L of kinetic energy (6.13 J/m), all
+    /// the wave's energy.
+    #[test]
+    fn standing_wave_start_is_linear_theory() {
+        let (a, lw, d, bed, x0, g) = (0.05, 2.0, 0.5, 0.1, 0.3, 9.81);
+        let u = |x: f64, y: f64| super::standing_wave_velocity(a, lw, d, bed, x0, g, [x, y]);
+        let k = 2.0 * std::f64::consts::PI / lw;
+        let omega = (g * k * (k * d).tanh()).sqrt();
+        let e = 1e-5;
+        for &(x, y) in &[(0.1, 0.2), (0.45, 0.35), (0.9, 0.55), (1.3, 0.12)] {
+            let div = (u(x + e, y)[0] - u(x - e, y)[0] + u(x, y + e)[1] - u(x, y - e)[1]) / (2.0 * e);
+            let curl = (u(x + e, y)[1] - u(x - e, y)[1] - u(x, y + e)[0] + u(x, y - e)[0]) / (2.0 * e);
+            assert!(div.abs() < 1e-6 && curl.abs() < 1e-6, "({x}, {y}): div {div}, curl {curl}");
+            assert!(u(x, bed)[1].abs() < 1e-15, "flow through the bed at x = {x}");
+            let vs = u(x, bed + d)[1];
+            let exact = -a * omega * (k * (x - x0)).cos();
+            assert!((vs - exact).abs() < 1e-12, "surface at x = {x}: {vs} vs {exact}");
+        }
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/standing_wave_flat.ron");
+        let loaded = crate::scene::load_scene(&path, &[], None, None).unwrap();
+        let b = super::build(&loaded).unwrap();
+        let ke: f64 = b.parts.vel[..b.parts.nf].iter().map(|v| 0.5 * b.parts.mass * (v[0] * v[0] + v[1] * v[1])).sum();
+        let exact = 0.25 * 1000.0 * 9.81 * 0.05 * 0.05 * 1.0;
+        assert!((ke / exact - 1.0).abs() < 0.005, "KE {ke} J/m vs ¼ρga²L {exact}");
+    }
 
     /// The fluid is renumbered in cell order every 25 steps. The PPE must still match each
     /// unknown with the unknown the same particle was one step earlier, so that the AMG
