@@ -236,12 +236,23 @@ fn elliptical_drop_errors(name: &str, set: &[&str]) -> (f64, f64, f64) {
 /// projection that removes that phantom makes the drop swell.
 #[test]
 fn elliptical_drop_follows_the_exact_ode_with_the_renormalised_divergence() {
-    for (name, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])] {
-        let set: Vec<&str> = ["modified.divergence=Renormalised"].iter().chain(extra).copied().collect();
-        let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_renormalised_{name}"), &set);
+    for (name, ea, eb, eke) in elliptical_drop_at_two_steps("modified.divergence=Renormalised", "renormalised") {
         assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
         assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
     }
+}
+
+/// [`elliptical_drop_errors`] with the option `set` at the default step and a quarter of it:
+/// (step, a, b, KE errors) for each.
+fn elliptical_drop_at_two_steps(set: &str, tag: &str) -> Vec<(&'static str, f64, f64, f64)> {
+    [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])]
+        .into_iter()
+        .map(|(name, extra)| {
+            let all: Vec<&str> = [set].iter().chain(extra).copied().collect();
+            let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_{tag}_{name}"), &all);
+            (name, ea, eb, eke)
+        })
+        .collect()
 }
 
 /// The same target with the default (plain) divergence. It FAILS: the minor semi-axis ends
@@ -446,6 +457,26 @@ fn adjoint_divergence_keeps_a_dam_break_below_its_initial_energy() {
     }
 }
 
+/// The default step and half of it, as `time` fields.
+const TG_STEPS: [(&str, &str); 2] = [("default", "cfl: 0.35, dt_max: 4.0e-3"), ("half", "cfl: 0.175, dt_max: 2.0e-3")];
+
+/// Runs Taylor–Green (40², Re = 100, to t = 1) with the `time` fields `step` and the
+/// `modified` fields `modified`; returns the output directory.
+fn taylor_green_with(tag: &str, step: &str, modified: &str) -> std::path::PathBuf {
+    let name = format!("energy_taylor_green_{tag}");
+    let loaded = scene_text(
+        &name,
+        &format!(
+            "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
+            fluid: (density: 1000.0, viscosity: 10.0),
+            periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
+            initial_velocity: TaylorGreen(u0: 1.0, l: 1.0), time: ({step}), modified: ({modified}),
+            regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])"
+        ),
+    );
+    run_ok(&loaded, &name)
+}
+
 /// With the adjoint divergence the pressure does negative work on Taylor–Green (40², Re = 100,
 /// to t = 1), at the default step and at half of it: issue #12's W_p ≤ 0. The vortex then
 /// decays too fast (amplitude −22 % against the defaults' +4.2 %): the adjoint of the
@@ -454,19 +485,8 @@ fn adjoint_divergence_keeps_a_dam_break_below_its_initial_energy() {
 /// the work is asserted.
 #[test]
 fn adjoint_divergence_makes_the_taylor_green_pressure_work_negative() {
-    for (name, step) in [("default", "cfl: 0.35, dt_max: 4.0e-3"), ("half", "cfl: 0.175, dt_max: 2.0e-3")] {
-        let loaded = scene_text(
-            &format!("energy_taylor_green_adjoint_{name}"),
-            &format!(
-                "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
-                fluid: (density: 1000.0, viscosity: 10.0),
-                periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
-                initial_velocity: TaylorGreen(u0: 1.0, l: 1.0), time: ({step}),
-                modified: (divergence: Adjoint),
-                regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])"
-            ),
-        );
-        let out = run_ok(&loaded, &format!("energy_taylor_green_adjoint_{name}"));
+    for (name, step) in TG_STEPS {
+        let out = taylor_green_with(&format!("adjoint_{name}"), step, "divergence: Adjoint");
         let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
         let ke = column(&out.join("energy.csv"), "ke");
         eprintln!(
@@ -500,19 +520,9 @@ fn adjoint_divergence_follows_the_elliptical_drop() {
 #[test]
 fn compatible_gradient_meets_the_taylor_green_targets() {
     let mut amp = Vec::new();
-    for (name, step) in [("default", "cfl: 0.35, dt_max: 4.0e-3"), ("half", "cfl: 0.175, dt_max: 2.0e-3")] {
-        let loaded = scene_text(
-            &format!("energy_taylor_green_compatible_{name}"),
-            &format!(
-                "Scene(name: \"taylor_green\", dx: 0.025, h_factor: 1.3, gravity: (0.0, 0.0), end_time: 1.0,
-                fluid: (density: 1000.0, viscosity: 10.0),
-                periodic_x: Some((0.0, 1.0)), periodic_y: Some((0.0, 1.0)),
-                initial_velocity: TaylorGreen(u0: 1.0, l: 1.0), time: ({step}),
-                modified: (gradient: Compatible, density_invariance: 0.0),
-                regions: [Rectangle(min: (0.0, 0.0), max: (1.0, 1.0))])"
-            ),
-        );
-        let out = run_ok(&loaded, &format!("energy_taylor_green_compatible_{name}"));
+    for (name, step) in TG_STEPS {
+        let out =
+            taylor_green_with(&format!("compatible_{name}"), step, "gradient: Compatible, density_invariance: 0.0");
         let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
         let (t, ke) = (times(&out.join("energy.csv")), column(&out.join("energy.csv"), "ke"));
         let exact = (-8.0 * std::f64::consts::PI.powi(2) * t.last().unwrap() / 100.0).exp();
@@ -535,9 +545,7 @@ fn compatible_gradient_meets_the_taylor_green_targets() {
 /// not asserted.
 #[test]
 fn compatible_gradient_follows_the_elliptical_drop() {
-    for (name, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])] {
-        let set: Vec<&str> = ["modified.gradient=Compatible"].iter().chain(extra).copied().collect();
-        let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_compatible_{name}"), &set);
+    for (name, ea, eb, eke) in elliptical_drop_at_two_steps("modified.gradient=Compatible", "compatible") {
         assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
         if name == "default" {
             assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
