@@ -477,6 +477,47 @@ fn taylor_green_with(tag: &str, step: &str, modified: &str) -> std::path::PathBu
     run_ok(&loaded, &name)
 }
 
+/// A Taylor–Green run's amplitude error at its end, √(KE/KE₀) against e^(−8π²t/Re) − 1, the
+/// pressure's work over the run and KE₀.
+fn amplitude_and_pressure_work(out: &std::path::Path) -> (f64, f64, f64) {
+    let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
+    let (t, ke) = (times(&out.join("energy.csv")), column(&out.join("energy.csv"), "ke"));
+    let exact = (-8.0 * std::f64::consts::PI.powi(2) * t.last().unwrap() / 100.0).exp();
+    ((ke.last().unwrap() / ke[0]).sqrt() / exact - 1.0, wp, ke[0])
+}
+
+/// Taylor–Green at [`TG_STEPS`] with the `modified` fields `modified`: (step, amplitude error,
+/// pressure work, KE₀) for each, printed, with the two steps' amplitudes asserted within 2 % of
+/// each other (issue #12).
+fn taylor_green_two_steps(tag: &str, modified: &str) -> Vec<(&'static str, f64, f64, f64)> {
+    let runs: Vec<_> = TG_STEPS
+        .iter()
+        .map(|&(name, step)| {
+            let out = taylor_green_with(&format!("{tag}_{name}"), step, modified);
+            let (a, wp, ke0) = amplitude_and_pressure_work(&out);
+            eprintln!(
+                "Taylor–Green 40², {modified}, {name} step: amplitude {:+.2} %, pressure work {wp:+.2} J/m",
+                100.0 * a
+            );
+            (name, a, wp, ke0)
+        })
+        .collect();
+    let (a0, a1) = (runs[0].1, runs[1].1);
+    assert!(((1.0 + a1) / (1.0 + a0) - 1.0).abs() < 0.02, "the two steps differ: {a0} and {a1}");
+    runs
+}
+
+/// The elliptical drop with `set` at the default and the quarter step: semi-axes within 2 %
+/// at both, kinetic energy within 1 % at the default step (issue #12's bounds).
+fn drop_within_target_at_the_default_step(set: &str, tag: &str) {
+    for (name, ea, eb, eke) in elliptical_drop_at_two_steps(set, tag) {
+        assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
+        if name == "default" {
+            assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
+        }
+    }
+}
+
 /// With the adjoint divergence the pressure does negative work on Taylor–Green (40², Re = 100,
 /// to t = 1), at the default step and at half of it: issue #12's W_p ≤ 0. The vortex then
 /// decays too fast (amplitude −22 % against the defaults' +4.2 %): the adjoint of the
@@ -519,23 +560,10 @@ fn adjoint_divergence_follows_the_elliptical_drop() {
 /// amplitude ends −4.9 % (VALIDATION.md).
 #[test]
 fn compatible_gradient_meets_the_taylor_green_targets() {
-    let mut amp = Vec::new();
-    for (name, step) in TG_STEPS {
-        let out =
-            taylor_green_with(&format!("compatible_{name}"), step, "gradient: Compatible, density_invariance: 0.0");
-        let wp: f64 = column(&out.join("energy.csv"), "w_pressure").iter().sum();
-        let (t, ke) = (times(&out.join("energy.csv")), column(&out.join("energy.csv"), "ke"));
-        let exact = (-8.0 * std::f64::consts::PI.powi(2) * t.last().unwrap() / 100.0).exp();
-        let a = (ke.last().unwrap() / ke[0]).sqrt() / exact - 1.0;
-        eprintln!(
-            "Taylor–Green 40², compatible gradient, {name} step: amplitude {:+.2} %, pressure work {wp:+.2} J/m",
-            100.0 * a
-        );
+    for (name, a, wp, _) in taylor_green_two_steps("compatible", "gradient: Compatible, density_invariance: 0.0") {
         assert!(wp <= 0.0, "{name} step: the pressure did {wp} J/m of positive work");
         assert!(a.abs() < 0.05, "{name} step: amplitude off by {a}");
-        amp.push(a);
     }
-    assert!(((1.0 + amp[1]) / (1.0 + amp[0]) - 1.0).abs() < 0.02, "the two steps differ: {amp:?}");
 }
 
 /// With the compatible gradient Monaghan's elliptical drop meets issue #12's target at the
@@ -545,10 +573,36 @@ fn compatible_gradient_meets_the_taylor_green_targets() {
 /// not asserted.
 #[test]
 fn compatible_gradient_follows_the_elliptical_drop() {
-    for (name, ea, eb, eke) in elliptical_drop_at_two_steps("modified.gradient=Compatible", "compatible") {
-        assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
-        if name == "default" {
-            assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
-        }
+    drop_within_target_at_the_default_step("modified.gradient=Compatible", "compatible");
+}
+
+/// `modified.divergence: Compatible` (the compatible weights' divergence with the renormalised
+/// gradient kept, `isph::compatible`) meets issue #12's still-water target (v_max < 5e-3 m/s,
+/// bottom pressure within 1 %, E never above its start; the defaults 0.76 m/s and +34 J/m).
+#[test]
+fn compatible_divergence_holds_still_water_for_ten_seconds() {
+    still_water_ten_seconds_with(&["modified.divergence=Compatible"], "energy_still_10s_compatible");
+}
+
+/// With the compatible divergence (and the renormalised gradient) Taylor–Green with the
+/// density term off ends within 5 % of the exact decay at the default and the half step, the
+/// two within 2 % of each other (measured +1.93 / +3.70 %), and the pressure's work stays
+/// under 5 % of the initial kinetic energy (+0.01 / +6.4 J/m of 250; the renormalised pair
+/// +32.7 J/m). The viscous work is −196.5 J/m against the exact −198.5.
+#[test]
+fn compatible_divergence_keeps_taylor_green_near_the_exact_decay() {
+    for (name, a, wp, ke0) in
+        taylor_green_two_steps("compatible_div", "divergence: Compatible, density_invariance: 0.0")
+    {
+        assert!(a.abs() < 0.05, "{name} step: amplitude off by {a}");
+        assert!(wp < 0.05 * ke0, "{name} step: the pressure did {wp} J/m of work");
     }
+}
+
+/// With the compatible divergence the elliptical drop keeps its semi-axes within 2 % at the
+/// default and the quarter step (0.32 / 0.58 % and 0.20 / 1.33 %) and, at the default step, its
+/// kinetic energy within 1 % (0.77 %; 1.35 % at the quarter step, reported, not asserted).
+#[test]
+fn compatible_divergence_follows_the_elliptical_drop() {
+    drop_within_target_at_the_default_step("modified.divergence=Compatible", "compatible_div");
 }

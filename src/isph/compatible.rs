@@ -49,6 +49,15 @@ const TOL: f64 = 1e-4;
 const MAX_ITER: usize = 300;
 
 impl Solver {
+    /// Whether the step needs the compatible weights: `gradient: Compatible`, or `divergence:
+    /// Compatible` with the renormalised gradient.
+    pub(crate) fn compatible_weights_on(&self) -> bool {
+        let m = &self.cfg.modified;
+        m.gradient == crate::scene::PressureGradient::Compatible
+            || (m.divergence == crate::scene::Divergence::Compatible
+                && m.gradient == crate::scene::PressureGradient::Renormalised)
+    }
+
     /// Marks the bulk rows (`ws.bulk`) and solves for λ (`ws.lambda`), after `detect_surface`
     /// (L_i, flags, `near_surface`, `touches_body`). Returns the CG iterations taken.
     pub(crate) fn compatible_weights(&mut self, parts: &Particles) -> usize {

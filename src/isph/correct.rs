@@ -108,7 +108,8 @@ impl Solver {
             });
         }
         let (lt_u, near_surface, touches_body) = (&self.ws.lt_u, &self.ws.near_surface, &self.ws.touches_body);
-        let compatible = self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible;
+        // The compatible divergence, with either the compatible or the renormalised gradient.
+        let compatible = self.compatible_weights_on();
         let (lambda, bulk) = (&self.ws.lambda, &self.ws.bulk);
         let wd = self.cfg.modified.wall_divergence;
         let mirror_all = wd == crate::scene::WallDivergence::MirrorAll;

@@ -337,12 +337,13 @@ impl Solver {
 
     pub(crate) fn resize(&mut self, parts: &Particles) {
         let nf = parts.nf;
+        let compatible = self.compatible_weights_on();
         let ws = &mut self.ws;
         ws.pos0.resize(nf, [0.0; 2]);
         ws.vel0.resize(nf, [0.0; 2]);
         ws.u_star.resize(nf, [0.0; 2]);
         ws.lt_u.resize(nf, [0.0; 2]);
-        if self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible {
+        if compatible {
             for v in [&mut ws.lambda, &mut ws.pair_b, &mut ws.pair_r, &mut ws.pair_z, &mut ws.pair_p, &mut ws.pair_ap] {
                 v.resize(nf, [0.0; 2]);
             }

@@ -344,7 +344,7 @@ impl Solver {
         }
         timed(&mut times.surface, || {
             self.detect_surface(parts, None);
-            if self.cfg.modified.gradient == crate::scene::PressureGradient::Compatible {
+            if self.compatible_weights_on() {
                 self.compatible_weights(parts);
             }
             self.surface_pressure(parts);

@@ -354,6 +354,12 @@ pub enum Divergence {
     /// `gradient: Compatible` is (VALIDATION.md, "A standing wave started flat, the adjoint
     /// divergence and a compatible gradient").
     Adjoint,
+    /// The divergence of `gradient: Compatible` (`isph::compatible`) on bulk rows, Σ_j V_j
+    /// w_ij·u_j + V (Σ_j q_ij)·u_i with antisymmetric, λ-corrected pair weights, with the
+    /// renormalised gradient kept: a difference form, Galilean invariant, and the negative
+    /// adjoint of a gradient that differs from the renormalised one only by the averaging of L
+    /// over each pair and λ. Hydrostatics stays exact, so no split is needed (VALIDATION.md).
+    Compatible,
 }
 
 /// How boundary particles enter the PPE source's divergence Σ_j V (u_j − u_i)·∇W_ij.
