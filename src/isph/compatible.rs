@@ -1,5 +1,7 @@
 //! A pressure gradient whose negative adjoint is the PPE source's divergence in the bulk of the
-//! fluid, and a Galilean-invariant one (`modified.gradient: Compatible`).
+//! fluid, and a Galilean-invariant one (`modified.gradient: Compatible`); or that divergence
+//! alone, with the renormalised gradient kept (`modified.divergence: Compatible`), which keeps
+//! hydrostatics exact and needs no split.
 //!
 //! On bulk rows B (interior particles with no free-surface particle and no body in their
 //! support) the gradient takes pair weights
