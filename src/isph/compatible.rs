@@ -61,8 +61,8 @@ impl Solver {
     }
 
     /// Marks the bulk rows (`ws.bulk`) and solves for λ (`ws.lambda`), after `detect_surface`
-    /// (L_i, flags, `near_surface`, `touches_body`). Returns the CG iterations taken.
-    pub(crate) fn compatible_weights(&mut self, parts: &Particles) -> usize {
+    /// (L_i, flags, `near_surface`, `touches_body`).
+    pub(crate) fn compatible_weights(&mut self, parts: &Particles) {
         let nf = parts.nf;
         let nl = &self.nl;
         let ws = &mut self.ws;
@@ -73,27 +73,36 @@ impl Solver {
         });
         let (bulk, walls, lmat) = (&ws.bulk, &ws.bulk_walls, &ws.lmat);
         let on = |i: usize| bulk[i] && !walls[i];
-        ws.pair_b.par_iter_mut().zip(ws.pair_diag.par_iter_mut()).enumerate().for_each(|(i, (b, d))| {
-            *b = [0.0; 2];
-            *d = 1.0;
-            if !on(i) {
-                return;
-            }
-            let li = lmat[i];
-            let (mut s, mut dg) = ([0.0; 2], 0.0);
-            for p in nl.of(i) {
-                let j = p.j as usize;
-                if j == i || j >= nf {
-                    continue;
+        // b, the Jacobi diagonal, and Σ_i (Σ_j |∇W_ij|)², the scale of the row sums.
+        let scale2: f64 = ws
+            .pair_b
+            .par_iter_mut()
+            .zip(ws.pair_diag.par_iter_mut())
+            .enumerate()
+            .map(|(i, (b, d))| {
+                *b = [0.0; 2];
+                *d = 1.0;
+                if !on(i) {
+                    return 0.0;
                 }
-                let q = a_grad(li, lmat[j], bulk[j], p.grad());
-                s[0] += q[0];
-                s[1] += q[1];
-                dg += p.w;
-            }
-            *b = s;
-            *d = if dg > 0.0 { dg } else { 1.0 };
-        });
+                let li = lmat[i];
+                let (mut s, mut dg, mut gross) = ([0.0; 2], 0.0, 0.0);
+                for p in nl.of(i) {
+                    let j = p.j as usize;
+                    if j == i || j >= nf {
+                        continue;
+                    }
+                    let q = a_grad(li, lmat[j], bulk[j], p.grad());
+                    s[0] += q[0];
+                    s[1] += q[1];
+                    dg += p.w;
+                    gross += p.fg.abs() * p.r2().sqrt();
+                }
+                *b = s;
+                *d = if dg > 0.0 { dg } else { 1.0 };
+                gross * gross
+            })
+            .sum();
         let apply = |x: &[[f64; 2]], y: &mut [[f64; 2]]| {
             y.par_iter_mut().enumerate().for_each(|(i, yi)| {
                 *yi = [0.0; 2];
@@ -120,12 +129,7 @@ impl Solver {
         let (b, diag) = (&ws.pair_b, &ws.pair_diag);
         // Row sums at round-off (a lattice; a doubly periodic box, whose system is singular)
         // leave λ = 0.
-        let scale = (0..nf)
-            .into_par_iter()
-            .filter(|&i| on(i))
-            .map(|i| nl.of(i).iter().map(|p| p.fg.abs() * p.r2().sqrt()).sum::<f64>().powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let scale = scale2.sqrt();
         let bnorm = dot(b, b).sqrt();
         lam.par_iter_mut().enumerate().for_each(|(i, l)| {
             if !on(i) || bnorm <= 1e-10 * scale {
@@ -133,7 +137,7 @@ impl Solver {
             }
         });
         if bnorm <= 1e-10 * scale {
-            return 0;
+            return;
         }
         apply(lam, ap);
         r.par_iter_mut().enumerate().for_each(|(i, ri)| *ri = [b[i][0] - ap[i][0], b[i][1] - ap[i][1]]);
@@ -166,7 +170,6 @@ impl Solver {
             });
             it += 1;
         }
-        it
     }
 }
 

@@ -100,14 +100,12 @@ impl Solver {
             && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
         let adjoint = self.cfg.modified.divergence == crate::scene::Divergence::Adjoint
             && self.cfg.modified.gradient == crate::scene::PressureGradient::Renormalised;
-        if adjoint {
-            let (us, lmat) = (&self.ws.u_star, &self.ws.lmat);
-            self.ws.lt_u.par_iter_mut().enumerate().for_each(|(i, w)| {
-                let (u, l) = (us[i], lmat[i]);
-                *w = [l[0] * u[0] + l[2] * u[1], l[1] * u[0] + l[3] * u[1]];
-            });
-        }
-        let (lt_u, near_surface, touches_body) = (&self.ws.lt_u, &self.ws.near_surface, &self.ws.touches_body);
+        let (near_surface, touches_body) = (&self.ws.near_surface, &self.ws.touches_body);
+        // L_iᵀu_i, for the adjoint divergence.
+        let lt_u = |i: usize, u: [f64; 2]| {
+            let l = self.ws.lmat[i];
+            [l[0] * u[0] + l[2] * u[1], l[1] * u[0] + l[3] * u[1]]
+        };
         // The compatible divergence, with either the compatible or the renormalised gradient.
         let compatible = self.compatible_weights_on();
         let (lambda, bulk) = (&self.ws.lambda, &self.ws.bulk);
@@ -218,7 +216,7 @@ impl Solver {
                     div = v * (d + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
                 }
                 if adjoint && flag[i] == SurfaceFlag::Interior && !near_surface[i] && !touches_body[i] {
-                    let wi = lt_u[i];
+                    let wi = lt_u(i, ui);
                     div = 0.0;
                     for p in nl.of(i) {
                         let j = p.j as usize;
@@ -226,7 +224,7 @@ impl Solver {
                             continue;
                         }
                         // An isolated particle has no gradient row, so no column of G holds it.
-                        let wj = if flag[j] == SurfaceFlag::Isolated { [0.0, 0.0] } else { lt_u[j] };
+                        let wj = if flag[j] == SurfaceFlag::Isolated { [0.0, 0.0] } else { lt_u(j, us[j]) };
                         let g = p.grad();
                         div += v * ((wj[0] + wi[0]) * g[0] + (wj[1] + wi[1]) * g[1]);
                     }
@@ -286,13 +284,31 @@ impl Solver {
                 if flag[i] == SurfaceFlag::Isolated {
                     *u = [us[i][0] + dt * g_isolated[0], us[i][1] + dt * g_isolated[1]];
                 } else {
-                    let mut s = [0.0, 0.0];
+                    // s: the pairs' terms to be multiplied by L_i (all of them, or only the walls'
+                    // on a compatible bulk row); sf: a compatible row's fluid pairs with q_ij.
+                    let (mut s, mut sf) = ([0.0, 0.0], [0.0, 0.0]);
                     // Symmetric: P_i + P_j = 2 P_i + (P_j − P_i).
                     let base = if symmetric { 2.0 * p[i] } else { 0.0 };
                     let carry = this.supported_row(i);
+                    let pairs_q = compatible && bulk[i];
                     for q in nl.of(i) {
                         let j = q.j as usize;
                         if j == i {
+                            continue;
+                        }
+                        if pairs_q && j < nf {
+                            let w = super::compatible::pair_weight(
+                                lmat[i],
+                                lmat[j],
+                                bulk[j],
+                                q.grad(),
+                                q.w,
+                                lambda[i],
+                                lambda[j],
+                            );
+                            let dp = p[j] - p[i];
+                            sf[0] += v * dp * w[0];
+                            sf[1] += v * dp * w[1];
                             continue;
                         }
                         let dp = if j < nf {
@@ -306,40 +322,7 @@ impl Solver {
                         s[1] += v * (base + dp) * gw[1];
                     }
                     let l = if symmetric { [inv_m0, 0.0, 0.0, inv_m0] } else { lmat[i] };
-                    let mut gp = [l[0] * s[0] + l[1] * s[1], l[2] * s[0] + l[3] * s[1]];
-                    if compatible && bulk[i] {
-                        // Fluid pairs with q_ij; the walls' terms as in the renormalised form.
-                        let (li, lam_i) = (lmat[i], lambda[i]);
-                        let (mut sf, mut sw) = ([0.0; 2], [0.0; 2]);
-                        for q in nl.of(i) {
-                            let j = q.j as usize;
-                            if j == i {
-                                continue;
-                            }
-                            if j < nf {
-                                let w = super::compatible::pair_weight(
-                                    li,
-                                    lmat[j],
-                                    bulk[j],
-                                    q.grad(),
-                                    q.w,
-                                    lam_i,
-                                    lambda[j],
-                                );
-                                let dp = p[j] - p[i];
-                                sf[0] += v * dp * w[0];
-                                sf[1] += v * dp * w[1];
-                            } else {
-                                let a = off.at(wacc[j - nf], carry);
-                                let dp = -rho0 * (a[0] * q.rx + a[1] * q.ry);
-                                let gw = q.grad();
-                                sw[0] += v * dp * gw[0];
-                                sw[1] += v * dp * gw[1];
-                            }
-                        }
-                        let lw = super::compatible::l_grad(li, sw);
-                        gp = [sf[0] + lw[0], sf[1] + lw[1]];
-                    }
+                    let gp = [l[0] * s[0] + l[1] * s[1] + sf[0], l[2] * s[0] + l[3] * s[1] + sf[1]];
                     *u = [us[i][0] + dt * (gadd[0] - gp[0] / rho0), us[i][1] + dt * (gadd[1] - gp[1] / rho0)];
                 }
                 let du = [u[0] - vel0[i][0], u[1] - vel0[i][1]];

@@ -196,8 +196,6 @@ pub(crate) struct Workspace {
     pub pos0: Vec<[f64; 2]>,
     pub vel0: Vec<[f64; 2]>,
     pub u_star: Vec<[f64; 2]>,
-    /// L_iᵀu*_i, for the adjoint divergence (`Divergence::Adjoint`).
-    pub lt_u: Vec<[f64; 2]>,
     /// The compatible gradient (`isph::compatible`): λ, the bulk rows and which of them see
     /// boundary particles, and the λ solve's right-hand side, Jacobi diagonal and CG vectors.
     pub lambda: Vec<[f64; 2]>,
@@ -342,7 +340,6 @@ impl Solver {
         ws.pos0.resize(nf, [0.0; 2]);
         ws.vel0.resize(nf, [0.0; 2]);
         ws.u_star.resize(nf, [0.0; 2]);
-        ws.lt_u.resize(nf, [0.0; 2]);
         if compatible {
             for v in [&mut ws.lambda, &mut ws.pair_b, &mut ws.pair_r, &mut ws.pair_z, &mut ws.pair_p, &mut ws.pair_ap] {
                 v.resize(nf, [0.0; 2]);
