@@ -45,8 +45,10 @@ use super::Solver;
 use crate::particles::{Particles, SurfaceFlag};
 use rayon::prelude::*;
 
-/// Relative residual at which the λ solve stops.
-const TOL: f64 = 1e-4;
+/// Relative residual at which the λ solve stops: what is left of the row sums, as a fraction
+/// of the uncorrected ones. 1e-2 takes 13 iterations a step on the bench dam break against 71
+/// at 1e-4, and Taylor–Green's amplitude moves by 0.1 % (VALIDATION.md).
+const TOL: f64 = 1e-2;
 /// Iteration cap of the λ solve; an unconverged λ leaves a small row-sum error, nothing more.
 const MAX_ITER: usize = 300;
 
@@ -136,6 +138,7 @@ impl Solver {
                 *l = [0.0; 2];
             }
         });
+        ws.lambda_iterations = 0;
         if bnorm <= 1e-10 * scale {
             return;
         }
@@ -170,6 +173,7 @@ impl Solver {
             });
             it += 1;
         }
+        ws.lambda_iterations = it;
     }
 }
 

@@ -279,6 +279,8 @@ pub(crate) struct Workspace {
     /// Per fluid particle: whether its PPE row has fluid support (`pressure::ROW_SUPPORT`).
     pub supported: Vec<bool>,
     pub exact: projection::ExactWork,
+    /// Iterations of this step's λ solve (`isph::compatible`).
+    pub lambda_iterations: usize,
 }
 
 /// The ISPH solver: configuration, neighbour list, the PPE matrix and solver, scratch.

@@ -36,6 +36,8 @@ pub struct StepReport {
     pub pockets: usize,
     /// Whether the PPE failed with a carried-over AMG hierarchy and was solved with a new one.
     pub ppe_retried: bool,
+    /// CG iterations of the compatible weights' λ solve (0 where it is not solved).
+    pub lambda_iterations: usize,
 }
 
 impl Solver {
@@ -346,6 +348,7 @@ impl Solver {
             self.detect_surface(parts, None);
             if self.compatible_weights_on() {
                 self.compatible_weights(parts);
+                rep.lambda_iterations = self.ws.lambda_iterations;
             }
             self.surface_pressure(parts);
             self.exchange_hydrostatic(parts, true);

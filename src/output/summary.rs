@@ -41,6 +41,9 @@ pub struct PpeStats {
     pub held_max: usize,
     pub held_steps: usize,
     pub pockets_max: usize,
+    /// Mean CG iterations a step of the compatible weights' λ solve (`isph::compatible`;
+    /// steps without one count 0).
+    pub lambda_iterations_mean: f64,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

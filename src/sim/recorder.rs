@@ -405,6 +405,7 @@ impl Summary {
         p.held_max = p.held_max.max(rep.held);
         p.held_steps += (rep.held > 0) as usize;
         p.pockets_max = p.pockets_max.max(rep.pockets);
+        p.lambda_iterations_mean = (p.lambda_iterations_mean * n + rep.lambda_iterations as f64) / m;
         p.iterate_s += rep.ppe.solve_s;
         if !rep.ppe.converged {
             p.unconverged_steps += 1;
