@@ -290,3 +290,30 @@ fn a_diverging_run_stops_with_a_diagnosis_and_intact_outputs() {
     let g = common::column(&d.join("gauges.csv"), "g4m");
     assert!(g.iter().all(|v| v.is_finite()), "{g:?}");
 }
+
+/// The compatible weights (`modified.divergence: Compatible`) solve for λ each step from the
+/// last step's λ to a loose tolerance, so the λ carried over decides the last bits: a run
+/// must repeat itself (its reductions in fixed chunks), write the same with and without
+/// checkpoints, and, killed and resumed from a checkpoint (which carries λ), write the bytes
+/// of the uninterrupted run.
+#[test]
+fn compatible_divergence_repeats_and_resumes_bit_for_bit() {
+    let set = ["--set", "modified.divergence=Compatible"];
+    let with_ck: Vec<&str> = set.iter().copied().chain(["--checkpoint-every", EVERY]).collect();
+    let r = common::root().join("target/test-runs/checkpoint_compatible_reference");
+    let (code, err) = finish(spawn(&r, &with_ck));
+    assert_eq!(code, 0, "{err}");
+    let d = common::root().join("target/test-runs/checkpoint_compatible_none");
+    let (code, err) = finish(spawn(&d, &set));
+    assert_eq!(code, 0, "{err}");
+    assert_same_outputs(&r, &d);
+    let k = common::root().join("target/test-runs/checkpoint_compatible_kill9");
+    let mut c = spawn(&k, &with_ck);
+    wait_for(&mut c, &k, |t| t.iter().any(|&t| t >= 0.3));
+    c.kill().unwrap();
+    let _ = c.wait();
+    assert!(!k.join("summary.json").exists(), "the run finished before the kill");
+    let (code, err) = resume(&k);
+    assert_eq!(code, 0, "{err}");
+    assert_same_outputs(&r, &k);
+}

@@ -42,6 +42,7 @@
 //! correction of its row sums, not from exactness conditions solved for.
 
 use super::Solver;
+use crate::linsolve::ops;
 use crate::particles::{Particles, SurfaceFlag};
 use rayon::prelude::*;
 
@@ -62,6 +63,16 @@ impl Solver {
                 && m.gradient == crate::scene::PressureGradient::Renormalised)
     }
 
+    /// λ of the last step, for a checkpoint.
+    pub fn lambda(&self) -> &[[f64; 2]] {
+        &self.ws.lambda
+    }
+
+    /// Puts a checkpoint's λ back (the next solve's first guess).
+    pub fn restore_lambda(&mut self, lambda: Vec<[f64; 2]>) {
+        self.ws.lambda = lambda;
+    }
+
     /// Marks the bulk rows (`ws.bulk`) and solves for λ (`ws.lambda`), after `detect_surface`
     /// (L_i, flags, `near_surface`, `touches_body`).
     pub(crate) fn compatible_weights(&mut self, parts: &Particles) {
@@ -76,16 +87,15 @@ impl Solver {
         let (bulk, walls, lmat) = (&ws.bulk, &ws.bulk_walls, &ws.lmat);
         let on = |i: usize| bulk[i] && !walls[i];
         // b, the Jacobi diagonal, and Σ_i (Σ_j |∇W_ij|)², the scale of the row sums.
-        let scale2: f64 = ws
-            .pair_b
-            .par_iter_mut()
-            .zip(ws.pair_diag.par_iter_mut())
-            .enumerate()
-            .map(|(i, (b, d))| {
+        // (Σ_j |∇W_ij|)² goes to pair_z[i][0] first, and is summed in fixed chunks: a rayon
+        // sum's split depends on work stealing, and the run would not be deterministic.
+        ws.pair_b.par_iter_mut().zip(ws.pair_diag.par_iter_mut()).zip(ws.pair_z.par_iter_mut()).enumerate().for_each(
+            |(i, ((b, d), g2))| {
                 *b = [0.0; 2];
                 *d = 1.0;
+                *g2 = [0.0; 2];
                 if !on(i) {
-                    return 0.0;
+                    return;
                 }
                 let li = lmat[i];
                 let (mut s, mut dg, mut gross) = ([0.0; 2], 0.0, 0.0);
@@ -102,9 +112,11 @@ impl Solver {
                 }
                 *b = s;
                 *d = if dg > 0.0 { dg } else { 1.0 };
-                gross * gross
-            })
-            .sum();
+                *g2 = [gross * gross, 0.0];
+            },
+        );
+        let g2 = &ws.pair_z;
+        let scale2 = ops::chunked_sum_ro(nf, |a, e| g2[a..e].iter().map(|v| v[0]).sum());
         let apply = |x: &[[f64; 2]], y: &mut [[f64; 2]]| {
             y.par_iter_mut().enumerate().for_each(|(i, yi)| {
                 *yi = [0.0; 2];
@@ -124,9 +136,7 @@ impl Solver {
                 *yi = s;
             });
         };
-        let dot = |a: &[[f64; 2]], b: &[[f64; 2]]| -> f64 {
-            a.par_iter().zip(b.par_iter()).map(|(x, y)| x[0] * y[0] + x[1] * y[1]).sum()
-        };
+        let dot = |a: &[[f64; 2]], b: &[[f64; 2]]| -> f64 { ops::dot(a.as_flattened(), b.as_flattened()) };
         let (lam, r, z, pdir, ap) = (&mut ws.lambda, &mut ws.pair_r, &mut ws.pair_z, &mut ws.pair_p, &mut ws.pair_ap);
         let (b, diag) = (&ws.pair_b, &ws.pair_diag);
         // Row sums at round-off (a lattice; a doubly periodic box, whose system is singular)

@@ -3,7 +3,8 @@
 //!
 //! A checkpoint holds the particles (every array), the Rapier world (`Bodies::snapshot`), the
 //! solver's step count, its last acceleration maximum (the force limit of the next dt) and the
-//! neighbour list's cell order (the next renumbering of the fluid follows it), the recorder's
+//! neighbour list's cell order (the next renumbering of the fluid follows it), the compatible
+//! weights' λ (the next λ solve starts from it), the recorder's
 //! schedule and each CSV series' length in bytes, the run statistics, and t.
 //!
 //! The AMG hierarchy is not saved: a checkpoint is taken only at the end of a step after
@@ -29,7 +30,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Raised whenever the layout of [`Checkpoint`] changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const MAGIC: &[u8; 8] = b"SLWCKPT\n";
 
 /// Everything a checkpoint file holds after its magic bytes and version.
@@ -49,6 +50,9 @@ pub struct Checkpoint {
     pub solver_steps: usize,
     pub last_acc_max: f64,
     pub cell_order: Vec<u32>,
+    /// The compatible weights' λ (`isph::compatible`), the next λ solve's first guess: its
+    /// tolerance leaves a residual that depends on the guess (empty where it is not solved).
+    pub lambda: Vec<[f64; 2]>,
     pub stage_times: StageTimes,
     pub bodies: Option<Vec<u8>>,
     pub recorder: RecorderState,
@@ -118,6 +122,7 @@ pub fn write(
         solver_steps: b.solver.steps,
         last_acc_max: b.solver.last_acc_max,
         cell_order: b.solver.nl.cell_order(),
+        lambda: b.solver.lambda(),
         stage_times: &b.solver.times,
         bodies: b.coupling.as_ref().map(|c| c.bodies.snapshot()),
         recorder: rec.state()?,
@@ -172,6 +177,7 @@ struct CheckpointRef<'a> {
     solver_steps: usize,
     last_acc_max: f64,
     cell_order: &'a [u32],
+    lambda: &'a [[f64; 2]],
     stage_times: &'a StageTimes,
     bodies: Option<Vec<u8>>,
     recorder: RecorderState,
@@ -282,6 +288,7 @@ pub fn restore(ck: Checkpoint, loaded: &LoadedScene, b: &mut Built, run_dir: &Pa
     b.solver.steps = ck.solver_steps;
     b.solver.last_acc_max = ck.last_acc_max;
     b.solver.nl.restore_cell_order(&ck.cell_order);
+    b.solver.restore_lambda(ck.lambda);
     b.solver.times = ck.stage_times;
     match (&mut b.coupling, &ck.bodies) {
         (Some(c), Some(bytes)) => c.restore(bytes).map_err(|e| anyhow!("{e}"))?,
