@@ -17,8 +17,8 @@
 //!
 //!   Σ_j W_ij (λ_i − λ_j) = Σ_j A_ij ∇W_ij   on those rows (λ = 0 elsewhere)
 //!
-//! by Jacobi-preconditioned conjugate gradients (20–30 iterations a step, warm-started from the
-//! last step's λ). The divergence of a bulk row is the exact negative adjoint of G in the
+//! by Jacobi-preconditioned conjugate gradients to 1e-2 (about 13 iterations a step on the bench
+//! dam break, warm-started from the last step's λ, which checkpoints carry). The divergence of a bulk row is the exact negative adjoint of G in the
 //! volume-weighted inner product,
 //!
 //!   (D u)_i = Σ_j V_j w_ij·u_j + V (Σ_j q_ij)·u_i,   w_ij = q_ij (j ∈ B), L_j ∇W_ij (j ∉ B),

@@ -191,10 +191,12 @@ impl Solver {
                     let l = lmat[i];
                     div = l[0] * t[0] + l[1] * t[1] + l[2] * t[2] + l[3] * t[3];
                 }
+                // The compatible divergence of uⁿ, for the relaxation's feedback.
+                let mut div_n_compatible = None;
                 if compatible && bulk[i] {
                     // (D u)_i = Σ_k V w_ik·u_k + V (Σ_j q_ij)·u_i (`isph::compatible`).
                     let (li, lam_i) = (lmat[i], lambda[i]);
-                    let (mut sum_q, mut d) = ([0.0; 2], 0.0);
+                    let (mut sum_q, mut d, mut dn) = ([0.0; 2], 0.0, 0.0);
                     for p in nl.of(i) {
                         let j = p.j as usize;
                         if j == i || j >= nf {
@@ -212,8 +214,10 @@ impl Solver {
                             super::compatible::l_grad(lmat[j], g)
                         };
                         d += w[0] * us[j][0] + w[1] * us[j][1];
+                        dn += w[0] * vel[j][0] + w[1] * vel[j][1];
                     }
                     div = v * (d + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
+                    div_n_compatible = Some(v * (dn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
                 }
                 if adjoint && flag[i] == SurfaceFlag::Interior && !near_surface[i] && !touches_body[i] {
                     let wi = lt_u(i, ui);
@@ -240,6 +244,10 @@ impl Solver {
                     let q = g00 * g00 + 2.0 * g01 * g10 + g11 * g11;
                     if renormalised {
                         div_n = g00 + g11;
+                    }
+                    if let Some(d) = div_n_compatible {
+                        // The divergence the last projection answered is this operator's.
+                        div_n = d;
                     }
                     *b += relax * (div_n / dt + q);
                 }
