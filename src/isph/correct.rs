@@ -191,8 +191,9 @@ impl Solver {
                     let l = lmat[i];
                     div = l[0] * t[0] + l[1] * t[1] + l[2] * t[2] + l[3] * t[3];
                 }
-                // The compatible divergence of uⁿ, for the relaxation's feedback.
-                let mut div_n_compatible = None;
+                // uⁿ's divergence by the operator of the compatible or the adjoint rows, for the
+                // relaxation's feedback.
+                let mut div_n_bulk = None;
                 if compatible && bulk[i] {
                     // (D u)_i = Σ_k V w_ik·u_k + V (Σ_j q_ij)·u_i (`isph::compatible`).
                     let (li, lam_i) = (lmat[i], lambda[i]);
@@ -217,20 +218,29 @@ impl Solver {
                         dn += w[0] * vel[j][0] + w[1] * vel[j][1];
                     }
                     div = v * (d + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
-                    div_n_compatible = Some(v * (dn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
+                    div_n_bulk = Some(v * (dn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
                 }
                 if adjoint && flag[i] == SurfaceFlag::Interior && !near_surface[i] && !touches_body[i] {
-                    let wi = lt_u(i, ui);
+                    let (wi, wni) = (lt_u(i, ui), lt_u(i, uni));
                     div = 0.0;
+                    let mut dn = 0.0;
                     for p in nl.of(i) {
                         let j = p.j as usize;
                         if j >= nf || j == i {
                             continue;
                         }
                         // An isolated particle has no gradient row, so no column of G holds it.
-                        let wj = if flag[j] == SurfaceFlag::Isolated { [0.0, 0.0] } else { lt_u(j, us[j]) };
+                        let isolated = flag[j] == SurfaceFlag::Isolated;
+                        let wj = if isolated { [0.0, 0.0] } else { lt_u(j, us[j]) };
                         let g = p.grad();
                         div += v * ((wj[0] + wi[0]) * g[0] + (wj[1] + wi[1]) * g[1]);
+                        if relax > 0.0 {
+                            let wnj = if isolated { [0.0, 0.0] } else { lt_u(j, vel[j]) };
+                            dn += v * ((wnj[0] + wni[0]) * g[0] + (wnj[1] + wni[1]) * g[1]);
+                        }
+                    }
+                    if relax > 0.0 {
+                        div_n_bulk = Some(dn);
                     }
                 }
                 *carry = a_fluid >= super::pressure::ROW_SUPPORT * (a_fluid + a_wall);
@@ -245,7 +255,7 @@ impl Solver {
                     if renormalised {
                         div_n = g00 + g11;
                     }
-                    if let Some(d) = div_n_compatible {
+                    if let Some(d) = div_n_bulk {
                         // The divergence the last projection answered is this operator's.
                         div_n = d;
                     }
