@@ -4,6 +4,10 @@
 mod common;
 use common::*;
 
+/// The divergence and its relaxation of the defaults before the compatible divergence relaxed
+/// became the default: tests of other options measured against those keep them.
+const PREVIOUS_DEFAULTS: [&str; 2] = ["modified.divergence=Plain", "modified.divergence_relaxation=0"];
+
 /// Every row of energy.csv: E = KE + PE, and the stage entries add up to the change of E
 /// from the previous row, to round-off; the summary's totals are the columns' sums.
 #[test]
@@ -79,24 +83,36 @@ fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
 }
 
 /// Issue #12's still-water target: 10 s at rest, v_max < 5e-3 m/s, bottom pressure within
-/// 1 %, E never rising. The default scheme FAILS: from about 3.4 s a zig-zag of the fluid
-/// column next to each side wall grows (v_max 0.76 m/s and E +34 J/m at 10 s), the pressure
-/// and shifting feeding it; `modified.wall_divergence: Mirror` meets it (the test after this
-/// one). Kept, ignored, so the gap stays visible:
-/// `cargo test --release --test energy -- --ignored`.
+/// 1 %, E never rising. The defaults (the compatible divergence, relaxed) meet it: v_max
+/// 2.92e-3 m/s, E never above its start. The previous defaults (the plain divergence) failed:
+/// from about 3.4 s a zig-zag of the fluid column next to each side wall grew (v_max 0.76 m/s
+/// and E +34 J/m at 10 s), the pressure and shifting feeding it
+/// (`still_water_ten_seconds_with_the_previous_defaults`, ignored).
 #[test]
-#[ignore]
 fn still_water_ten_seconds() {
     still_water_ten_seconds_with(&[], "energy_still_10s");
 }
 
+/// The previous defaults (plain divergence, no relaxation) on the same target. It FAILS
+/// (0.76 m/s, +34 J/m). Kept, ignored, so the gap stays visible:
+/// `cargo test --release --test energy -- --ignored`.
+#[test]
+#[ignore]
+fn still_water_ten_seconds_with_the_previous_defaults() {
+    still_water_ten_seconds_with(&PREVIOUS_DEFAULTS, "energy_still_10s_previous");
+}
+
 /// The same target with the fixed walls' normal velocity mirrored in the PPE source's
 /// divergence (`modified.wall_divergence: Mirror`): met (v_max 0.0024 m/s, E never above its
-/// start). With the default (`Body`) the wall's term sees half the jump in normal velocity,
-/// and a zig-zag of the column next to each side wall grows from 3.4 s on.
+/// start, measured with the previous defaults' plain divergence). With `Body` and the plain
+/// divergence the wall's term sees half the jump in normal velocity, and a zig-zag of the
+/// column next to each side wall grows from 3.4 s on.
 #[test]
 fn still_water_ten_seconds_with_mirrored_wall_divergence() {
-    still_water_ten_seconds_with(&["modified.wall_divergence=Mirror"], "energy_still_10s_mirror");
+    still_water_ten_seconds_with(
+        &[PREVIOUS_DEFAULTS[0], PREVIOUS_DEFAULTS[1], "modified.wall_divergence=Mirror"],
+        "energy_still_10s_mirror",
+    );
 }
 
 /// `still_water.ron` for 10 s with `set`: v_max < 5e-3 m/s, the bottom probe within 1 % of
@@ -127,6 +143,8 @@ fn still_water_ten_seconds_with(set: &[&str], tag: &str) {
 fn exact_projection_creates_no_energy_at_two_steps() {
     // The floor would clip the minimiser; the test is of the projection alone.
     let base = [
+        PREVIOUS_DEFAULTS[0],
+        PREVIOUS_DEFAULTS[1],
         "modified.hydrostatic_split=true",
         "modified.projection=Exact",
         "modified.density_invariance=0",
@@ -236,7 +254,7 @@ fn elliptical_drop_errors(name: &str, set: &[&str]) -> (f64, f64, f64) {
 /// projection that removes that phantom makes the drop swell.
 #[test]
 fn elliptical_drop_follows_the_exact_ode_with_the_renormalised_divergence() {
-    for (name, ea, eb, eke) in elliptical_drop_at_two_steps("modified.divergence=Renormalised", "renormalised") {
+    for (name, ea, eb, eke) in elliptical_drop_at_two_steps(&["modified.divergence=Renormalised"], "renormalised") {
         assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
         assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
     }
@@ -244,21 +262,24 @@ fn elliptical_drop_follows_the_exact_ode_with_the_renormalised_divergence() {
 
 /// [`elliptical_drop_errors`] with the option `set` at the default step and a quarter of it:
 /// (step, a, b, KE errors) for each.
-fn elliptical_drop_at_two_steps(set: &str, tag: &str) -> Vec<(&'static str, f64, f64, f64)> {
+fn elliptical_drop_at_two_steps(set: &[&str], tag: &str) -> Vec<(&'static str, f64, f64, f64)> {
     [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])]
         .into_iter()
         .map(|(name, extra)| {
-            let all: Vec<&str> = [set].iter().chain(extra).copied().collect();
+            let all: Vec<&str> = set.iter().chain(extra).copied().collect();
             let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_{tag}_{name}"), &all);
             (name, ea, eb, eke)
         })
         .collect()
 }
 
-/// The same target with the default (plain) divergence. It FAILS: the minor semi-axis ends
-/// 5.3 % long and the kinetic energy 3.3 % high (the drop's area +5.7 %, and no better at
-/// dx R/80 or a quarter step). Kept, ignored, so the gap stays visible:
-/// `cargo test --release --test energy -- --ignored`.
+/// The same target with the defaults (the compatible divergence, relaxed). It FAILS on the
+/// kinetic energy: 1.16 % at the default step (semi-axes 0.31 / 0.60 %), where the compatible
+/// divergence without the relaxation gives 0.77 %
+/// (`compatible_divergence_follows_the_elliptical_drop`). The previous defaults (the plain
+/// divergence) failed by more: the minor semi-axis ended 5.3 % long and the kinetic energy
+/// 3.3 % high (the drop's area +5.7 %, and no better at dx R/80 or a quarter step). Kept,
+/// ignored, so the gap stays visible: `cargo test --release --test energy -- --ignored`.
 #[test]
 #[ignore]
 fn elliptical_drop_follows_the_exact_ode_with_the_defaults() {
@@ -268,9 +289,10 @@ fn elliptical_drop_follows_the_exact_ode_with_the_defaults() {
 }
 
 /// Issue #12's Taylor–Green target W_p ≤ 0 (40², Re = 100, the default options, to t = 1).
-/// It FAILS: the pressure does +71.2 J/m of work (+85.3 at half the step, +54.7 with the
-/// renormalised divergence) while viscosity removes 265 J/m. Kept, ignored, so the gap stays
-/// visible: `cargo test --release --test energy -- --ignored`.
+/// It FAILS: the pressure does +35.6 J/m of work (+31.3 at half the step) while viscosity
+/// removes 229 J/m; the density term's pressure does it (+0.24 J/m with the term off,
+/// VALIDATION.md). The previous defaults (plain divergence): +71.2 / +85.3 J/m. Kept,
+/// ignored, so the gap stays visible: `cargo test --release --test energy -- --ignored`.
 #[test]
 #[ignore]
 fn taylor_green_pressure_does_no_positive_work() {
@@ -324,15 +346,28 @@ fn gauge_4m_crest_and_trough(out: &std::path::Path) -> (f64, f64) {
 /// fed back at 1/dt, made the wave depend on the step (VALIDATION.md, "Divergence relaxation").
 #[test]
 fn divergence_relaxation_keeps_the_4m_gauge_at_a_quarter_step() {
+    prescribed_block_4m_gauge_holds(&["modified.divergence=Plain", "modified.divergence_relaxation=4e-3"], "relaxed");
+}
+
+/// The same target with the defaults (the compatible divergence, relaxed): +3.68 / +3.78 cm
+/// (+2.7 %) and −8.92 / −9.01 cm (+1.0 %).
+#[test]
+fn defaults_keep_the_prescribed_blocks_4m_gauge_at_a_quarter_step() {
+    prescribed_block_4m_gauge_holds(&[], "defaults");
+}
+
+/// The prescribed Heinrich block (`motion: LnCosh`) with `set`, dx 0.036, 3 s: the 4 m gauge's
+/// first crest and trough at a quarter of the step within 3 % of the default step's.
+fn prescribed_block_4m_gauge_holds(set: &[&str], label: &str) {
     let motion = "block.motion=LnCosh(a0: 4.0, u_t: 0.8, stop: 0.651)";
     let mut res = vec![];
     for (tag, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
-        let set: Vec<&str> = ["modified.divergence_relaxation=4e-3", motion].iter().chain(extra).copied().collect();
-        let loaded = scene("heinrich_submarine.ron", &set, Some(0.036), Some(3.0));
-        let out = run_ok(&loaded, &format!("energy_relaxed_heinrich_{tag}"));
+        let all: Vec<&str> = set.iter().copied().chain([motion]).chain(extra.iter().copied()).collect();
+        let loaded = scene("heinrich_submarine.ron", &all, Some(0.036), Some(3.0));
+        let out = run_ok(&loaded, &format!("energy_{label}_heinrich_{tag}"));
         let (c, tr) = gauge_4m_crest_and_trough(&out);
         eprintln!(
-            "Heinrich LnCosh dx 0.036, relaxed, {tag} step: 4 m crest {:+.2} cm, trough {:+.2} cm",
+            "Heinrich LnCosh dx 0.036, {set:?}, {tag} step: 4 m crest {:+.2} cm, trough {:+.2} cm",
             100.0 * c,
             100.0 * tr
         );
@@ -355,7 +390,7 @@ fn divergence_relaxation_keeps_the_4m_gauge_at_a_quarter_step() {
 #[test]
 fn relaxed_and_mirrored_block_and_4m_gauge_hold_at_a_quarter_step() {
     block_and_4m_gauge_hold_at_a_quarter_step(
-        &["modified.divergence_relaxation=4e-3", "modified.wall_divergence=Mirror"],
+        &["modified.divergence=Plain", "modified.divergence_relaxation=4e-3", "modified.wall_divergence=Mirror"],
         "relaxed_mirrored",
     );
 }
@@ -402,34 +437,6 @@ fn compatible_divergence_relaxed_holds_the_block_and_4m_gauge_at_a_quarter_step(
     );
 }
 
-/// The same pair holds still water for 10 s (v_max < 5e-3 m/s, bottom pressure within 1 %,
-/// E never above its start; measured 2.92e-3 m/s, E never above its start).
-#[test]
-fn compatible_divergence_relaxed_holds_still_water_for_ten_seconds() {
-    still_water_ten_seconds_with(
-        &["modified.divergence=Compatible", "modified.divergence_relaxation=4e-3"],
-        "energy_still_10s_compatible_relaxed",
-    );
-}
-
-/// And the elliptical drop: semi-axes within 2 % at the default and the quarter step, kinetic
-/// energy within 1 % at the default step. It FAILS on the kinetic energy: 1.16 % at the
-/// default step (semi-axes 0.31 / 0.60 %), where the compatible divergence alone gives 0.77 %.
-/// Kept, ignored, so the gap stays visible: `cargo test --release --test energy -- --ignored`.
-#[test]
-#[ignore]
-fn compatible_divergence_relaxed_follows_the_elliptical_drop() {
-    let set = ["modified.divergence=Compatible", "modified.divergence_relaxation=4e-3"];
-    for (name, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875"][..])] {
-        let all: Vec<&str> = set.iter().chain(extra).copied().collect();
-        let (ea, eb, eke) = elliptical_drop_errors(&format!("drop_compatible_relaxed_{name}"), &all);
-        assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
-        if name == "default" {
-            assert!(eke < 0.01, "{name} step: kinetic energy off by {eke}");
-        }
-    }
-}
-
 /// And Taylor–Green (density term off) within 5 % at the default and the half step, the two
 /// within 2 % of each other: +2.04 / +3.67 %, W_p +0.24 / +4.65 J/m. Before this build the
 /// relaxation fed back the plain divergence of uⁿ, which the compatible projection had not
@@ -460,7 +467,7 @@ fn anti_pairing_keeps_the_ten_period_standing_wave_from_expanding() {
     let mut rise = Vec::new();
     for (name, r) in [("off", "0"), ("lind", "0.2")] {
         let set = [format!("modified.shift_anti_pairing={r}")];
-        let set: Vec<&str> = set.iter().map(|s| s.as_str()).collect();
+        let set: Vec<&str> = PREVIOUS_DEFAULTS.iter().copied().chain(set.iter().map(|s| s.as_str())).collect();
         let loaded = scene("standing_wave_small.ron", &set, None, None);
         let out = run_ok(&loaded, &format!("energy_anti_pairing_{name}"));
         let path = out.join("energy.csv");
@@ -500,7 +507,8 @@ fn adjoint_divergence_holds_still_water_for_ten_seconds() {
 fn adjoint_divergence_keeps_a_dam_break_below_its_initial_energy() {
     use slidewave::compare::{compare, read_series, CompareOptions};
     for (name, extra) in [("default", &[][..]), ("half", &["time.cfl=0.175", "time.dt_max=2e-3"][..])] {
-        let set: Vec<&str> = ["modified.divergence=Adjoint"].iter().chain(extra).copied().collect();
+        let set: Vec<&str> =
+            ["modified.divergence=Adjoint", "modified.divergence_relaxation=0"].iter().chain(extra).copied().collect();
         let loaded = scene("dam_break_martin_moyce.ron", &set, Some(0.04), Some(3.0));
         let out = run_ok(&loaded, &format!("energy_mm_adjoint_{name}"));
         let e = column(&out.join("energy.csv"), "e");
@@ -571,7 +579,7 @@ fn taylor_green_two_steps(tag: &str, modified: &str) -> Vec<(&'static str, f64, 
 
 /// The elliptical drop with `set` at the default and the quarter step: semi-axes within 2 %
 /// at both, kinetic energy within 1 % at the default step (issue #12's bounds).
-fn drop_within_target_at_the_default_step(set: &str, tag: &str) {
+fn drop_within_target_at_the_default_step(set: &[&str], tag: &str) {
     for (name, ea, eb, eke) in elliptical_drop_at_two_steps(set, tag) {
         assert!(ea < 0.02 && eb < 0.02, "{name} step: semi-axes off by {ea}, {eb}");
         if name == "default" {
@@ -635,7 +643,7 @@ fn compatible_gradient_meets_the_taylor_green_targets() {
 /// not asserted.
 #[test]
 fn compatible_gradient_follows_the_elliptical_drop() {
-    drop_within_target_at_the_default_step("modified.gradient=Compatible", "compatible");
+    drop_within_target_at_the_default_step(&["modified.gradient=Compatible"], "compatible");
 }
 
 /// `modified.divergence: Compatible` (the compatible weights' divergence with the renormalised
@@ -666,5 +674,8 @@ fn compatible_divergence_keeps_taylor_green_near_the_exact_decay() {
 /// kinetic energy within 1 % (0.77 %; 1.35 % at the quarter step, reported, not asserted).
 #[test]
 fn compatible_divergence_follows_the_elliptical_drop() {
-    drop_within_target_at_the_default_step("modified.divergence=Compatible", "compatible_div");
+    drop_within_target_at_the_default_step(
+        &["modified.divergence=Compatible", "modified.divergence_relaxation=0"],
+        "compatible_div",
+    );
 }

@@ -337,6 +337,8 @@ pub enum PressureGradient {
 pub enum Divergence {
     /// Σ_j V_j (u_j − u_i)·∇W_ij: exact for a linear u only where the particles' moment
     /// Σ_j V_j r_ji ⊗ ∇W_ij is the identity (a square lattice, up to the kernel's 1.0105).
+    /// The default before the compatible divergence (with the relaxation); still water then
+    /// stirs itself up next to the side walls (VALIDATION.md).
     Plain,
     /// tr(L_i Σ_j V_j (u_j − u_i) ⊗ ∇W_ij), with the gradient's renormalisation L_i (Bonet &
     /// Lok 1999): exact for a linear u on any particle arrangement.
@@ -358,7 +360,8 @@ pub enum Divergence {
     /// w_ij·u_j + V (Σ_j q_ij)·u_i with antisymmetric, λ-corrected pair weights, with the
     /// renormalised gradient kept: a difference form, Galilean invariant, and the negative
     /// adjoint of a gradient that differs from the renormalised one only by the averaging of L
-    /// over each pair and λ. Hydrostatics stays exact, so no split is needed (VALIDATION.md).
+    /// over each pair and λ. Hydrostatics stays exact, so no split is needed. The default, with
+    /// `divergence_relaxation: 4e-3` (VALIDATION.md, "The compatible divergence as the default").
     Compatible,
 }
 
@@ -377,10 +380,10 @@ pub enum WallDivergence {
     MirrorAll,
     /// With the wall's own velocity v_w (the default): the normal part of the wall's term is
     /// half as large, and flow along a wall whose particles do not surround the fluid particle
-    /// evenly reads as a divergence. A tank at rest then grows a zig-zag of the fluid column
-    /// next to each side wall from 3.4 s on (0.76 m/s at 10 s); `Mirror` holds it at 0.0024
-    /// m/s but makes the standing wave gain more at a quarter step than the pressure-floor test
-    /// allows (VALIDATION.md, "Energy").
+    /// evenly reads as a divergence. With the plain divergence a tank at rest then grew a
+    /// zig-zag of the fluid column next to each side wall from 3.4 s on (0.76 m/s at 10 s),
+    /// which `Mirror` held at 0.0024 m/s; the default compatible divergence holds it at 0.0029
+    /// m/s with `Body` (VALIDATION.md, "Energy").
     Body,
 }
 
@@ -508,11 +511,13 @@ pub struct ModifiedOptions {
     /// divergence-free flow acquires by moving, −dt ∇u:∇uᵀ, kept in full through its explicit
     /// value (see `isph::correct::ppe_source_modified`); with it the density term's
     /// coefficient scales as (dt/dt_ref)², so that its pressure does not depend on the step
-    /// either (`isph::correct::density_coefficient`). 0 (the default): off, ∇·uⁿ/dt and dt/dt_ref.
-    /// 4e-3 s (the default `time.dt_max` and `density_invariance_dt`) leaves a run at dt_max as
-    /// it was and makes the Heinrich gauges converge as dt shrinks; it is not the default
-    /// because Taylor–Green at half the step then ends 5.3 % high (VALIDATION.md, "Divergence
-    /// relaxation").
+    /// either (`isph::correct::density_coefficient`). 0: off, ∇·uⁿ/dt and dt/dt_ref. 4e-3 s
+    /// (the default; the default `time.dt_max` and `density_invariance_dt`) leaves a run at
+    /// dt_max as it was and, with the compatible divergence, holds the Heinrich block and its
+    /// 4 m gauge within 3 % from the default step to a quarter of it (VALIDATION.md, "The
+    /// compatible divergence as the default"). On the bulk rows of the compatible (or adjoint)
+    /// divergence the incoming divergence is measured with that operator, the one the last
+    /// projection answered.
     pub divergence_relaxation: f64,
 }
 
@@ -539,14 +544,14 @@ impl Default for ModifiedOptions {
             xsph: 0.0,
             no_slip: true,
             gradient: PressureGradient::Renormalised,
-            divergence: Divergence::Plain,
+            divergence: Divergence::Compatible,
             wall_divergence: WallDivergence::Body,
             advection: Advection::Trapezoid,
             hydrostatic_split: false,
             projection: Projection::Approximate,
             projection_tol: 1e-3,
             pressure_floor: Some(0.0),
-            divergence_relaxation: 0.0,
+            divergence_relaxation: 4.0e-3,
         }
     }
 }
