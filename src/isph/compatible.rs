@@ -117,21 +117,43 @@ impl Solver {
         );
         let g2 = &ws.pair_z;
         let scale2 = ops::chunked_sum_ro(nf, |a, e| g2[a..e].iter().map(|v| v[0]).sum());
+        // The system's rows, once a step: each iteration then reads 16 bytes an entry instead of
+        // walking the 40-byte pairs (most of the solve's time on the submarine scene).
+        ws.lam_offset.resize(nf + 1, 0);
+        ws.lam_offset[0] = 0;
+        for i in 0..nf {
+            ws.lam_offset[i + 1] = ws.lam_offset[i] + if on(i) { nl.of(i).len() } else { 0 };
+        }
+        ws.lam_entries.resize(ws.lam_offset[nf], (0, 0.0));
+        ws.lam_count.resize(nf, 0);
+        super::pressure::par_rows(&mut ws.lam_entries, &mut ws.lam_count, &ws.lam_offset, |i, out, count| {
+            let mut k = 0;
+            if on(i) {
+                for p in nl.of(i) {
+                    let j = p.j as usize;
+                    if j != i && j < nf && on(j) {
+                        out[k] = (j as u32, p.w);
+                        k += 1;
+                    }
+                }
+            }
+            *count = k as u32;
+        });
+        let (entries, count, offset) = (&ws.lam_entries, &ws.lam_count, &ws.lam_offset);
+        let diag_of = &ws.pair_diag;
+        // y_i = Σ_j W_ij (x_i − x_j) over the fluid neighbours, x = 0 off the constrained rows.
         let apply = |x: &[[f64; 2]], y: &mut [[f64; 2]]| {
             y.par_iter_mut().enumerate().for_each(|(i, yi)| {
                 *yi = [0.0; 2];
                 if !on(i) {
                     return;
                 }
-                let mut s = [0.0; 2];
-                for p in nl.of(i) {
-                    let j = p.j as usize;
-                    if j == i || j >= nf {
-                        continue;
-                    }
-                    let xj = if on(j) { x[j] } else { [0.0; 2] };
-                    s[0] += p.w * (x[i][0] - xj[0]);
-                    s[1] += p.w * (x[i][1] - xj[1]);
+                let d = diag_of[i];
+                let mut s = [d * x[i][0], d * x[i][1]];
+                for &(j, w) in &entries[offset[i]..offset[i] + count[i] as usize] {
+                    let xj = x[j as usize];
+                    s[0] -= w * xj[0];
+                    s[1] -= w * xj[1];
                 }
                 *yi = s;
             });

@@ -503,7 +503,7 @@ fn dump_system(path: &std::path::Path, a: &crate::linsolve::CsrMatrix, b: &[f64]
 const LEAF_ROWS: usize = 256;
 
 /// Runs `f(r, buf_r, &mut per_row[r])` in parallel, buf_r being `buf[offsets[r]..offsets[r+1]]`.
-fn par_rows<A: Send, E: Send, F: Fn(usize, &mut [A], &mut E) + Sync>(
+pub(crate) fn par_rows<A: Send, E: Send, F: Fn(usize, &mut [A], &mut E) + Sync>(
     buf: &mut [A],
     per_row: &mut [E],
     offsets: &[usize],
