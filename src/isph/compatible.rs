@@ -18,8 +18,8 @@
 //!   Σ_j W_ij (λ_i − λ_j) = Σ_j A_ij ∇W_ij   on those rows (λ = 0 elsewhere)
 //!
 //! by Jacobi-preconditioned conjugate gradients to 1e-2 (about 13 iterations a step on the bench
-//! dam break, warm-started from the last step's λ, which checkpoints carry). The divergence of a bulk row is the exact negative adjoint of G in the
-//! volume-weighted inner product,
+//! dam break, warm-started from the last step's λ, which checkpoints carry). The divergence of
+//! a bulk row is the exact negative adjoint of G in the volume-weighted inner product,
 //!
 //!   (D u)_i = Σ_j V_j w_ij·u_j + V (Σ_j q_ij)·u_i,   w_ij = q_ij (j ∈ B), L_j ∇W_ij (j ∉ B),
 //!
@@ -140,7 +140,7 @@ impl Solver {
             *count = k as u32;
         });
         let (entries, count, offset) = (&ws.lam_entries, &ws.lam_count, &ws.lam_offset);
-        let diag_of = &ws.pair_diag;
+        let (b, diag) = (&ws.pair_b, &ws.pair_diag);
         // y_i = Σ_j W_ij (x_i − x_j) over the fluid neighbours, x = 0 off the constrained rows.
         let apply = |x: &[[f64; 2]], y: &mut [[f64; 2]]| {
             y.par_iter_mut().enumerate().for_each(|(i, yi)| {
@@ -148,7 +148,7 @@ impl Solver {
                 if !on(i) {
                     return;
                 }
-                let d = diag_of[i];
+                let d = diag[i];
                 let mut s = [d * x[i][0], d * x[i][1]];
                 for &(j, w) in &entries[offset[i]..offset[i] + count[i] as usize] {
                     let xj = x[j as usize];
@@ -160,7 +160,6 @@ impl Solver {
         };
         let dot = |a: &[[f64; 2]], b: &[[f64; 2]]| -> f64 { ops::dot(a.as_flattened(), b.as_flattened()) };
         let (lam, r, z, pdir, ap) = (&mut ws.lambda, &mut ws.pair_r, &mut ws.pair_z, &mut ws.pair_p, &mut ws.pair_ap);
-        let (b, diag) = (&ws.pair_b, &ws.pair_diag);
         // Row sums at round-off (a lattice; a doubly periodic box, whose system is singular)
         // leave λ = 0.
         let scale = scale2.sqrt();

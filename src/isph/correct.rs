@@ -215,10 +215,14 @@ impl Solver {
                             super::compatible::l_grad(lmat[j], g)
                         };
                         d += w[0] * us[j][0] + w[1] * us[j][1];
-                        dn += w[0] * vel[j][0] + w[1] * vel[j][1];
+                        if relax > 0.0 {
+                            dn += w[0] * vel[j][0] + w[1] * vel[j][1];
+                        }
                     }
                     div = v * (d + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
-                    div_n_bulk = Some(v * (dn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
+                    if relax > 0.0 {
+                        div_n_bulk = Some(v * (dn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
+                    }
                 }
                 if adjoint && flag[i] == SurfaceFlag::Interior && !near_surface[i] && !touches_body[i] {
                     let (wi, wni) = (lt_u(i, ui), lt_u(i, uni));
