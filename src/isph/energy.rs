@@ -213,7 +213,24 @@ pub struct EnergyTotals {
     pub residual_max_relative: f64,
     /// Steps in which the pressure did positive work.
     pub pressure_positive_steps: usize,
+    /// The first time the bodies' kinetic energy, having been positive, fell below
+    /// [`BODIES_STOPPED`] of its peak (the landslide block at rest on its stopper): None while
+    /// they move, or in a scene without moving bodies.
+    pub bodies_stopped_t: Option<f64>,
+    /// Largest E_fluid(t₂) − E_fluid(t₁) over bodies_stopped_t ≤ t₁ ≤ t₂: energy the fluid gained
+    /// after the bodies stopped, from a low to a later high (issue #12 asks for none), and the
+    /// time t₂ it was reached.
+    pub fluid_max_rise_after_bodies_stop: f64,
+    pub fluid_max_rise_after_bodies_stop_t: f64,
+    /// Running state of the two figures above: the bodies' peak kinetic energy, and the
+    /// fluid's lowest energy since they stopped (kept so that a resumed run goes on alike).
+    pub body_ke_peak: f64,
+    pub fluid_low_after_bodies_stop: f64,
 }
+
+/// The fraction of their peak kinetic energy below which the bodies count as stopped: 3 % of
+/// the peak speed (the Heinrich block's 0.02 m/s at a peak of 0.8 m/s reads 6e-4).
+pub const BODIES_STOPPED: f64 = 1e-3;
 
 impl EnergyTotals {
     /// Starts the totals from the state at t = 0.
@@ -239,6 +256,19 @@ impl EnergyTotals {
         let scale = e.ke.abs().max(e.pe.abs()).max(1e-300);
         self.residual_max_relative = self.residual_max_relative.max(e.w.residual.abs() / scale);
         self.pressure_positive_steps += (e.w.pressure > 0.0) as usize;
+        self.body_ke_peak = self.body_ke_peak.max(e.body_ke);
+        if self.bodies_stopped_t.is_none() && self.body_ke_peak > 0.0 && e.body_ke < BODIES_STOPPED * self.body_ke_peak {
+            self.bodies_stopped_t = Some(t);
+            self.fluid_low_after_bodies_stop = e.fluid();
+        }
+        if self.bodies_stopped_t.is_some() {
+            self.fluid_low_after_bodies_stop = self.fluid_low_after_bodies_stop.min(e.fluid());
+            let rise = e.fluid() - self.fluid_low_after_bodies_stop;
+            if rise > self.fluid_max_rise_after_bodies_stop {
+                self.fluid_max_rise_after_bodies_stop = rise;
+                self.fluid_max_rise_after_bodies_stop_t = t;
+            }
+        }
     }
 }
 
@@ -300,6 +330,33 @@ mod tests {
 
     /// The split is exact: W_known + W_rest = ½ m (|u_b|² − |u_a|²), and a pure `a` kick is
     /// booked wholly to W_known.
+    /// The rise after the stop is measured from the lowest energy since the stop, and what the
+    /// fluid gained while the body moved does not count.
+    #[test]
+    fn rise_after_the_bodies_stop_is_from_the_low_after_the_stop() {
+        let step = |fluid: f64, body_ke: f64| EnergyStep { ke: 0.0, pe: fluid, body_ke, ..Default::default() };
+        let mut tot = EnergyTotals::start(&step(100.0, 0.0));
+        // Moving: the fluid gains 20 (not after a stop).
+        for (k, (e, b)) in [(110.0, 5.0), (120.0, 10.0), (105.0, 1.0), (100.0, 0.02)].into_iter().enumerate() {
+            tot.add(&step(e, b), k as f64);
+        }
+        assert_eq!(tot.bodies_stopped_t, None, "0.02 is above 1e-3 of the peak 10");
+        tot.add(&step(98.0, 0.005), 4.0);
+        assert_eq!(tot.bodies_stopped_t, Some(4.0));
+        for (k, e) in [90.0, 95.0, 93.0, 97.0, 96.0].into_iter().enumerate() {
+            tot.add(&step(e, 0.0), 5.0 + k as f64);
+        }
+        assert_eq!(tot.fluid_max_rise_after_bodies_stop, 7.0);
+        assert_eq!(tot.fluid_max_rise_after_bodies_stop_t, 8.0);
+        assert_eq!(tot.fluid_max_rise, 20.0);
+        // Without moving bodies there is no stop and no figure.
+        let mut still = EnergyTotals::start(&step(100.0, 0.0));
+        for (k, e) in [90.0, 95.0].into_iter().enumerate() {
+            still.add(&step(e, 0.0), k as f64);
+        }
+        assert_eq!((still.bodies_stopped_t, still.fluid_max_rise_after_bodies_stop), (None, 0.0));
+    }
+
     #[test]
     fn split_work_adds_up_to_the_kinetic_energy_change() {
         let mut s = Sums::default();
