@@ -257,7 +257,8 @@ impl EnergyTotals {
         self.residual_max_relative = self.residual_max_relative.max(e.w.residual.abs() / scale);
         self.pressure_positive_steps += (e.w.pressure > 0.0) as usize;
         self.body_ke_peak = self.body_ke_peak.max(e.body_ke);
-        if self.bodies_stopped_t.is_none() && self.body_ke_peak > 0.0 && e.body_ke < BODIES_STOPPED * self.body_ke_peak {
+        if self.bodies_stopped_t.is_none() && self.body_ke_peak > 0.0 && e.body_ke < BODIES_STOPPED * self.body_ke_peak
+        {
             self.bodies_stopped_t = Some(t);
             self.fluid_low_after_bodies_stop = e.fluid();
         }
