@@ -4,9 +4,15 @@
 mod common;
 use common::*;
 
-/// The divergence and its relaxation of the defaults before the compatible divergence relaxed
-/// became the default: tests of other options measured against those keep them.
-const PREVIOUS_DEFAULTS: [&str; 2] = ["modified.divergence=Plain", "modified.divergence_relaxation=0"];
+/// The divergence, its relaxation and shifting's anti-pairing of the defaults before the
+/// compatible divergence relaxed (and then the anti-pairing factor) became the default: tests
+/// of other options measured against those keep them.
+const PREVIOUS_DEFAULTS: [&str; 3] =
+    ["modified.divergence=Plain", "modified.divergence_relaxation=0", "modified.shift_anti_pairing=0"];
+
+/// Shifting without the anti-pairing factor, the default before this build: tests measured on
+/// it keep it.
+const NO_ANTI_PAIRING: &str = "modified.shift_anti_pairing=0";
 
 /// Every row of energy.csv: E = KE + PE, and the stage entries add up to the change of E
 /// from the previous row, to round-off; the summary's totals are the columns' sums.
@@ -83,8 +89,9 @@ fn symmetric_gradient_creates_no_energy_in_a_dam_break() {
 }
 
 /// Issue #12's still-water target: 10 s at rest, v_max < 5e-3 m/s, bottom pressure within
-/// 1 %, E never rising. The defaults (the compatible divergence, relaxed) meet it: v_max
-/// 2.92e-3 m/s, E never above its start. The previous defaults (the plain divergence) failed:
+/// 1 %, E never rising. The defaults (the compatible divergence, relaxed, and anti-pairing in
+/// shifting) meet it: v_max 3.39e-3 m/s (2.92e-3 without the anti-pairing factor), E never
+/// above its start. The previous defaults (the plain divergence) failed:
 /// from about 3.4 s a zig-zag of the fluid column next to each side wall grew (v_max 0.76 m/s
 /// and E +34 J/m at 10 s), the pressure and shifting feeding it
 /// (`still_water_ten_seconds_with_the_previous_defaults`, ignored).
@@ -110,7 +117,7 @@ fn still_water_ten_seconds_with_the_previous_defaults() {
 #[test]
 fn still_water_ten_seconds_with_mirrored_wall_divergence() {
     still_water_ten_seconds_with(
-        &[PREVIOUS_DEFAULTS[0], PREVIOUS_DEFAULTS[1], "modified.wall_divergence=Mirror"],
+        &[PREVIOUS_DEFAULTS[0], PREVIOUS_DEFAULTS[1], PREVIOUS_DEFAULTS[2], "modified.wall_divergence=Mirror"],
         "energy_still_10s_mirror",
     );
 }
@@ -145,6 +152,7 @@ fn exact_projection_creates_no_energy_at_two_steps() {
     let base = [
         PREVIOUS_DEFAULTS[0],
         PREVIOUS_DEFAULTS[1],
+        PREVIOUS_DEFAULTS[2],
         "modified.hydrostatic_split=true",
         "modified.projection=Exact",
         "modified.density_invariance=0",
@@ -273,15 +281,13 @@ fn elliptical_drop_at_two_steps(set: &[&str], tag: &str) -> Vec<(&'static str, f
         .collect()
 }
 
-/// The same target with the defaults (the compatible divergence, relaxed). It FAILS on the
-/// kinetic energy: 1.16 % at the default step (semi-axes 0.31 / 0.60 %), where the compatible
-/// divergence without the relaxation gives 0.77 %
-/// (`compatible_divergence_follows_the_elliptical_drop`). The previous defaults (the plain
-/// divergence) failed by more: the minor semi-axis ended 5.3 % long and the kinetic energy
-/// 3.3 % high (the drop's area +5.7 %, and no better at dx R/80 or a quarter step). Kept,
-/// ignored, so the gap stays visible: `cargo test --release --test energy -- --ignored`.
+/// The same target with the defaults (the compatible divergence, relaxed, and anti-pairing in
+/// shifting): met, semi-axes 0.57 / 0.73 %, kinetic energy 0.11 %. Without the anti-pairing
+/// factor (the defaults before this build) the kinetic energy was 1.16 % off (semi-axes
+/// 0.31 / 0.60 %). The plain divergence failed by more: the minor semi-axis ended 5.3 % long
+/// and the kinetic energy 3.3 % high (the drop's area +5.7 %, and no better at dx R/80 or a
+/// quarter step).
 #[test]
-#[ignore]
 fn elliptical_drop_follows_the_exact_ode_with_the_defaults() {
     let (ea, eb, eke) = elliptical_drop_errors("drop_default", &[]);
     assert!(ea < 0.02 && eb < 0.02, "semi-axes off by {ea}, {eb}");
@@ -289,9 +295,10 @@ fn elliptical_drop_follows_the_exact_ode_with_the_defaults() {
 }
 
 /// Issue #12's Taylor–Green target W_p ≤ 0 (40², Re = 100, the default options, to t = 1).
-/// It FAILS: the pressure does +35.6 J/m of work (+31.3 at half the step) while viscosity
-/// removes 229 J/m; the density term's pressure does it (+0.24 J/m with the term off,
-/// VALIDATION.md). The previous defaults (plain divergence): +71.2 / +85.3 J/m. Kept,
+/// It FAILS: the pressure does +14.7 J/m of work (+8.6 at half the step) while viscosity
+/// removes 214 J/m; the density term's pressure does it (VALIDATION.md). Without the
+/// anti-pairing factor in shifting (the defaults before this build): +35.6 / +31.3 J/m; with
+/// the plain divergence: +71.2 / +85.3 J/m. Kept,
 /// ignored, so the gap stays visible: `cargo test --release --test energy -- --ignored`.
 #[test]
 #[ignore]
@@ -349,8 +356,9 @@ fn divergence_relaxation_keeps_the_4m_gauge_at_a_quarter_step() {
     prescribed_block_4m_gauge_holds(&["modified.divergence=Plain", "modified.divergence_relaxation=4e-3"], "relaxed");
 }
 
-/// The same target with the defaults (the compatible divergence, relaxed): +3.68 / +3.78 cm
-/// (+2.7 %) and −8.92 / −9.01 cm (+1.0 %).
+/// The same target with the defaults (the compatible divergence, relaxed, and anti-pairing in
+/// shifting): +3.62 / +3.71 cm (+2.5 %) and −9.03 / −8.87 cm (−1.8 %); without the
+/// anti-pairing factor, the defaults before this build, +3.68 / +3.78 cm and −8.92 / −9.01 cm.
 #[test]
 fn defaults_keep_the_prescribed_blocks_4m_gauge_at_a_quarter_step() {
     prescribed_block_4m_gauge_holds(&[], "defaults");
@@ -390,7 +398,12 @@ fn prescribed_block_4m_gauge_holds(set: &[&str], label: &str) {
 #[test]
 fn relaxed_and_mirrored_block_and_4m_gauge_hold_at_a_quarter_step() {
     block_and_4m_gauge_hold_at_a_quarter_step(
-        &["modified.divergence=Plain", "modified.divergence_relaxation=4e-3", "modified.wall_divergence=Mirror"],
+        &[
+            "modified.divergence=Plain",
+            "modified.divergence_relaxation=4e-3",
+            "modified.wall_divergence=Mirror",
+            NO_ANTI_PAIRING,
+        ],
         "relaxed_mirrored",
     );
 }
@@ -424,17 +437,28 @@ fn block_and_4m_gauge_hold_at_a_quarter_step(set: &[&str], tag: &str) {
     }
 }
 
-/// The compatible divergence with the divergence relaxed (4e-3 s), walls as by default, meets
-/// the same Heinrich bound: 0.815 / 0.824 m/s, 1.051 / 1.040 s, +3.68 / +3.63 cm, −8.95 /
-/// −8.72 cm (the compatible divergence alone moves the peak by +10 % and the crest by −13 %;
-/// the relaxation measured the incoming divergence with the plain operator before this build,
+/// The compatible divergence with the divergence relaxed (4e-3 s), walls as by default and
+/// shifting without the anti-pairing factor (the defaults before this build), meets the same
+/// Heinrich bound: 0.815 / 0.824 m/s, 1.051 / 1.040 s, +3.68 / +3.63 cm, −8.95 / −8.72 cm (the
+/// compatible divergence alone moves the peak by +10 % and the crest by −13 %; the relaxation
+/// measured the incoming divergence with the plain operator before the build that fixed it,
 /// and the pair blew up at a quarter step: VALIDATION.md).
 #[test]
 fn compatible_divergence_relaxed_holds_the_block_and_4m_gauge_at_a_quarter_step() {
     block_and_4m_gauge_hold_at_a_quarter_step(
-        &["modified.divergence=Compatible", "modified.divergence_relaxation=4e-3"],
+        &["modified.divergence=Compatible", "modified.divergence_relaxation=4e-3", NO_ANTI_PAIRING],
         "compatible_relaxed",
     );
+}
+
+/// The same bound with this build's defaults (the anti-pairing factor R = 0.2 in shifting). It
+/// FAILS on the 4 m trough by 0.4 %: peak 0.789 / 0.781 m/s (−1.0 %), stop 1.060 / 1.060 s,
+/// crest +3.48 / +3.45 cm (−0.8 %), trough −8.89 / −8.59 cm (−3.4 %). Kept, ignored, so the
+/// gap stays visible: `cargo test --release --test energy -- --ignored`.
+#[test]
+#[ignore]
+fn defaults_hold_the_block_and_4m_gauge_at_a_quarter_step() {
+    block_and_4m_gauge_hold_at_a_quarter_step(&[], "defaults");
 }
 
 /// And Taylor–Green (density term off) within 5 % at the default and the half step, the two
@@ -445,7 +469,7 @@ fn compatible_divergence_relaxed_holds_the_block_and_4m_gauge_at_a_quarter_step(
 fn compatible_divergence_relaxed_keeps_taylor_green_near_the_exact_decay() {
     for (name, a, wp, ke0) in taylor_green_two_steps(
         "compatible_relaxed",
-        "divergence: Compatible, divergence_relaxation: 4.0e-3, density_invariance: 0.0",
+        "divergence: Compatible, divergence_relaxation: 4.0e-3, density_invariance: 0.0, shift_anti_pairing: 0.0",
     ) {
         assert!(a.abs() < 0.05, "{name} step: amplitude off by {a}");
         assert!(wp < 0.05 * ke0, "{name} step: the pressure did {wp} J/m of work");

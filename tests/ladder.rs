@@ -147,9 +147,9 @@ fn taylor_green_run(n: usize, extra: &str, tag: &str) -> (f64, usize) {
 /// Taylor–Green vortex, Re = 100: the amplitude error falls with resolution (20 → 40
 /// particles per side). (Transient voids at the stagnation points still get a few particles
 /// flagged as surface; the count is printed.) It FAILS with the defaults (the compatible
-/// divergence, relaxed): +0.32 % at 20, +2.01 % at 40 per side (+0.29 % at 80 by the
-/// kinetic energy, VALIDATION.md): small and not monotone. The previous defaults (plain
-/// divergence) passed with +15 % → +7.5 %. Kept, ignored, so the gap stays visible:
+/// divergence, relaxed, and anti-pairing in shifting): −0.33 % at 20, −0.48 % at 40 per side,
+/// small and not monotone (without the anti-pairing factor +0.32 % and +2.01 %). The plain
+/// divergence passed with +15 % → +7.5 %. Kept, ignored, so the gap stays visible:
 /// `cargo test --release --test ladder -- --ignored`.
 #[test]
 #[ignore]
@@ -159,8 +159,9 @@ fn taylor_green_converges() {
 }
 
 /// The ladder's target: amplitude within 5 % at 40 per side with the density-invariance term
-/// off. The defaults (the compatible divergence, relaxed) meet it: +2.01 %. The previous
-/// defaults (plain divergence) failed it (+7.5 %).
+/// off. The defaults (the compatible divergence, relaxed, and anti-pairing in shifting) meet
+/// it: −0.48 % (+2.01 % without the anti-pairing factor). The plain divergence failed it
+/// (+7.5 %).
 #[test]
 fn taylor_green_within_5_percent() {
     let (e, _) = taylor_green_amplitude(40);
@@ -170,13 +171,11 @@ fn taylor_green_within_5_percent() {
 /// Issue #12's Taylor–Green targets with the default options (the density term on), 40 per
 /// side: the amplitude at t = 1 within 5 % of the exact decay, and the runs at the default
 /// step and at half of it (`time.cfl` and `time.dt_max` halved) within 2 % of each other.
-/// (Its third target, W_p ≤ 0, is not met: the pressure does +35.6 J/m of work, VALIDATION.md.)
-/// It FAILS at the half step: +4.90 % and +5.76 % (0.8 % apart), the density term's pressure
-/// lifting the amplitude (+2.01 % with it off). The previous defaults (plain divergence) passed
-/// with +4.2 %. Kept, ignored, so the gap stays visible:
-/// `cargo test --release --test ladder -- --ignored`.
+/// (Its third target, W_p ≤ 0, is not met: the pressure does +14.7 J/m of work, VALIDATION.md.)
+/// Met with anti-pairing in shifting (this build's default): −0.30 % and −1.02 %, 0.7 %
+/// apart. Without the factor (the defaults before this build) it failed at the half step,
+/// +4.90 % and +5.76 %; the plain divergence passed with +4.2 %.
 #[test]
-#[ignore]
 fn taylor_green_with_the_defaults_is_within_5_percent_at_two_steps() {
     let (e, _) = taylor_green_run(40, "", "_defaults");
     let (e2, _) = taylor_green_run(40, "time: (cfl: 0.175, dt_max: 2.0e-3),", "_defaults_half");

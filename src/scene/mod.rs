@@ -454,12 +454,17 @@ pub struct ModifiedOptions {
     /// Cap on one step's shift, in units of dx.
     pub shift_cap: f64,
     /// R of the anti-pairing factor 1 + R (W_ij/W(dx))⁴ in the concentration gradient that
-    /// drives shifting (Lind et al. 2012 use R = 0.2; see `isph::surface`); 0 (the default)
-    /// leaves Σ_j V_j ∇W_ij. Without it a slow flow's particles pair up and the water expands
-    /// (the ten-period standing wave gains +31.6 J/m, +13.8 with R = 0.2); it is not the default
-    /// because the pressure then does the lifting that shifting did on the 3 s standing wave,
-    /// and the relaxed and mirrored Heinrich runs lose their 3 % at a quarter step
-    /// (VALIDATION.md, "Standing wave over ten periods").
+    /// drives shifting (see `isph::surface`); 0 leaves Σ_j V_j ∇W_ij. The default 0.2 is Lind
+    /// et al. (2012)'s value. Without it a slow flow's particles pair up and the water expands.
+    /// With the default divergence, R = 0.2 against 0 (VALIDATION.md, "Anti-pairing in
+    /// shifting as the default"):
+    /// - Taylor–Green 40² at the default / half step: −0.30 / −1.02 % against +4.90 / +5.76 %;
+    /// - the elliptical drop's kinetic energy: 0.11 % off against 1.16 %;
+    /// - the Heinrich run at dx 0.018: the fluid gains +53.8 J/m after the block stops, up to
+    ///   6 s, against +132.5.
+    ///
+    /// The price: the dynamic Heinrich block's 4 m trough moves −3.4 % from the default step to
+    /// a quarter of it (−2.6 % with R = 0).
     pub shift_anti_pairing: f64,
     /// Density-invariance term α·(ρ0 − ρ_sum)/(ρ0 dt²) added to the PPE source (0 = off):
     /// each step it removes about the fraction α of the density error that the
@@ -537,7 +542,7 @@ impl Default for ModifiedOptions {
             kernel_correction: true,
             shifting: 2.0,
             shift_cap: 0.1,
-            shift_anti_pairing: 0.0,
+            shift_anti_pairing: 0.2,
             density_invariance: 0.05,
             density_invariance_dt: 4.0e-3,
             density_invariance_in_films: false,
