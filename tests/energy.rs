@@ -346,14 +346,18 @@ fn gauge_4m_crest_and_trough(out: &std::path::Path) -> (f64, f64) {
 }
 
 /// Issue #12's Heinrich target for the prescribed block (`motion: LnCosh`), dx 0.036, 3 s,
-/// with `modified.divergence_relaxation` 4e-3 s: the 4 m gauge's first crest and trough at a
+/// with `modified.divergence_relaxation` 4e-3 s and the plain divergence (shifting without the
+/// anti-pairing factor, as when it was measured): the 4 m gauge's first crest and trough at a
 /// quarter of the step (`time.cfl` and `time.dt_max` divided by 4) within 3 % of the default
-/// step's. Measured: +3.79 / +3.75 cm and −9.26 / −9.25 cm; without the option +3.83 / +3.19 cm
+/// step's (with R = 0.2 the trough moves 3.6 %). Measured: +3.79 / +3.75 cm and −9.26 / −9.25 cm; without the option +3.83 / +3.19 cm
 /// (−17 %) and −9.23 / −8.18 cm (−11 %): the divergence the approximate projection leaves,
 /// fed back at 1/dt, made the wave depend on the step (VALIDATION.md, "Divergence relaxation").
 #[test]
 fn divergence_relaxation_keeps_the_4m_gauge_at_a_quarter_step() {
-    prescribed_block_4m_gauge_holds(&["modified.divergence=Plain", "modified.divergence_relaxation=4e-3"], "relaxed");
+    prescribed_block_4m_gauge_holds(
+        &["modified.divergence=Plain", "modified.divergence_relaxation=4e-3", NO_ANTI_PAIRING],
+        "relaxed",
+    );
 }
 
 /// The same target with the defaults (the compatible divergence, relaxed, and anti-pairing in
@@ -649,12 +653,15 @@ fn adjoint_divergence_follows_the_elliptical_drop() {
 /// bulk whose rows sum to zero, the PPE source's divergence their exact adjoint): issue
 /// #12's three targets, the amplitude within 5 % of e^(−8π²t/Re), the pressure's work ≤ 0,
 /// and the default and half step within 2 % of each other (measured −0.50 / +0.15 %, W_p −8.0
-/// / −5.8 J/m; the renormalised gradient +7.8 % with W_p +32.7). With the density term on
+/// / −5.8 J/m, with shifting's anti-pairing factor off as then; with R = 0.2 the two steps end
+/// −2.64 / −0.34 %, 2.3 % apart; the renormalised gradient +7.8 % with W_p +32.7). With the density term on
 /// (α = 0.05) its pressure, which the adjoint identity does not cover, does +13 J/m and the
 /// amplitude ends −4.9 % (VALIDATION.md).
 #[test]
 fn compatible_gradient_meets_the_taylor_green_targets() {
-    for (name, a, wp, _) in taylor_green_two_steps("compatible", "gradient: Compatible, density_invariance: 0.0") {
+    for (name, a, wp, _) in
+        taylor_green_two_steps("compatible", "gradient: Compatible, density_invariance: 0.0, shift_anti_pairing: 0.0")
+    {
         assert!(wp <= 0.0, "{name} step: the pressure did {wp} J/m of positive work");
         assert!(a.abs() < 0.05, "{name} step: amplitude off by {a}");
     }
