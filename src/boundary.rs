@@ -90,8 +90,6 @@ pub fn sample_walls(
     out
 }
 
-/// Fluid particles on a square lattice of spacing dx filling `regions`, dropping those within
-/// 0.45·dx of (or inside) any of `solids` and any of the `bodies` polygons.
 /// Whether `p` lies in `region` at least `inset` from its outline.
 pub fn in_region(region: &Region, p: [f64; 2], inset: f64) -> bool {
     match region {
@@ -107,25 +105,18 @@ pub fn in_region(region: &Region, p: [f64; 2], inset: f64) -> bool {
     }
 }
 
+/// Fluid particles on a square lattice of spacing dx filling `regions`, dropping those within
+/// 0.45·dx of (or inside) any of `solids` (the block among them). Each region's lattice starts
+/// at its bounding box's lower-left corner: rows at y = y_min + (j + ½) dx.
 pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec<[f64; 2]> {
     let mut out = vec![];
     let mut spacing = Spacing::new(0.5 * dx);
     let keep = |p: [f64; 2]| !solids.iter().any(|g| g.contains(p, -0.45 * dx));
     for r in regions {
-        let (min, max, poly): (P2, P2, Option<Vec<[f64; 2]>>) = match r {
-            Region::Rectangle { min, max } => (*min, *max, None),
-            Region::Polygon { points } => {
-                let xs = points.iter().map(|p| p.0);
-                let ys = points.iter().map(|p| p.1);
-                (
-                    (xs.clone().fold(f64::MAX, f64::min), ys.clone().fold(f64::MAX, f64::min)),
-                    (xs.fold(f64::MIN, f64::max), ys.fold(f64::MIN, f64::max)),
-                    Some(points.iter().map(|p| [p.0, p.1]).collect()),
-                )
-            }
-            Region::Circle { center, radius } => {
-                ((center.0 - radius, center.1 - radius), (center.0 + radius, center.1 + radius), None)
-            }
+        let (min, max) = region_bbox(r);
+        let poly: Option<Vec<[f64; 2]>> = match r {
+            Region::Polygon { points } => Some(points.iter().map(|p| [p.0, p.1]).collect()),
+            _ => None,
         };
         let nx = ((max.0 - min.0) / dx).round() as i64;
         let ny = ((max.1 - min.1) / dx).round() as i64;
@@ -149,11 +140,88 @@ pub fn fill_fluid(regions: &[Region], dx: f64, solids: &[&SolidGeometry]) -> Vec
     out
 }
 
+/// A region's bounding box: the lattice of [`fill_fluid`] starts at its lower-left corner.
+pub fn region_bbox(r: &Region) -> (P2, P2) {
+    match r {
+        Region::Rectangle { min, max } => (*min, *max),
+        Region::Polygon { points } => {
+            let xs = points.iter().map(|p| p.0);
+            let ys = points.iter().map(|p| p.1);
+            (
+                (xs.clone().fold(f64::MAX, f64::min), ys.clone().fold(f64::MAX, f64::min)),
+                (xs.fold(f64::MIN, f64::max), ys.fold(f64::MIN, f64::max)),
+            )
+        }
+        Region::Circle { center, radius } => {
+            ((center.0 - radius, center.1 - radius), (center.0 + radius, center.1 + radius))
+        }
+    }
+}
+
+/// How far the top of [`fill_fluid`]'s lattice lies above a region's top, δ = n dx − H, with
+/// H the height of its bounding box and n = round(H/dx) its rows of cells (|δ| ≤ dx/2); `None`
+/// for a disc. The lattice starts at the bed, so where the region's top is a flat free surface
+/// the water stands δ higher than the scene says, and a layer thinner than dx/2 between a solid
+/// and that surface (the water over the submarine block) is there at some dx and not at others.
+/// dx = H/n makes δ = 0.
+pub fn lattice_top_offset(r: &Region, dx: f64) -> Option<f64> {
+    if matches!(r, Region::Circle { .. }) {
+        return None;
+    }
+    let (min, max) = region_bbox(r);
+    let h = max.1 - min.1;
+    Some(((h / dx).round() * dx - h).clamp(-0.5 * dx, 0.5 * dx))
+}
+
+/// The spacing nearest dx that divides a region's height, H/round(H/dx), with its top y, for
+/// [`lattice_top_offset`]'s message; `None` for a disc.
+pub fn fitting_dx(r: &Region, dx: f64) -> Option<(f64, f64)> {
+    if matches!(r, Region::Circle { .. }) {
+        return None;
+    }
+    let (min, max) = region_bbox(r);
+    let h = max.1 - min.1;
+    Some((h / (h / dx).round().max(1.0), max.1))
+}
+
+/// One line per region whose lattice top is off its top by more than dx/1000
+/// ([`lattice_top_offset`]), for `slidewave check` and the start of a run.
+pub fn lattice_top_notes(regions: &[Region], dx: f64) -> Vec<String> {
+    regions
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| {
+            let (off, (fit, top)) = (lattice_top_offset(r, dx)?, fitting_dx(r, dx)?);
+            (off.abs() > 1e-3 * dx).then(|| {
+                format!(
+                    "regions.{k}: the lattice's top lies {off:+.4} m off the region's top (y = {top} m): a flat free surface there stands that much off, and layers thinner than dx/2 under it come and go with dx; dx = {fit:.6} m divides the region's height"
+                )
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scene::geometry::solid_geometry;
     use crate::scene::Shape;
+
+    #[test]
+    fn lattice_top_offset_is_the_misfit_of_the_rows() {
+        let r = Region::Polygon { points: vec![(0.0, 1.0), (1.0, 0.0), (18.134, 0.0), (18.134, 1.0)] };
+        // 1.0/0.036 = 27.8: 28 rows reach 1.008; 1.0/0.012 = 83.3: 83 rows reach 0.996.
+        assert!((lattice_top_offset(&r, 0.036).unwrap() - 0.008).abs() < 1e-12);
+        assert!((lattice_top_offset(&r, 0.012).unwrap() + 0.004).abs() < 1e-12);
+        let (fit, top) = fitting_dx(&r, 0.036).unwrap();
+        assert!((fit - 1.0 / 28.0).abs() < 1e-15 && top == 1.0);
+        assert!(lattice_top_offset(&r, fit).unwrap().abs() < 1e-12);
+        // The lattice's top row and the offset agree: the highest particle sits dx/2 under it.
+        let f = fill_fluid(std::slice::from_ref(&r), 0.036, &[]);
+        let top_row = f.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
+        assert!((top_row + 0.018 - 1.008).abs() < 1e-12, "{top_row}");
+        assert!(lattice_top_offset(&Region::Circle { center: (0.0, 0.0), radius: 1.0 }, 0.1).is_none());
+    }
 
     #[test]
     fn tank_walls_have_layers_and_no_duplicates() {

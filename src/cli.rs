@@ -263,6 +263,9 @@ pub fn main() -> anyhow::Result<i32> {
                 b.counts.gap_filled,
                 sc.end_time
             );
+            for note in slidewave::boundary::lattice_top_notes(&sc.regions, sc.dx) {
+                println!("  {note}");
+            }
             Ok(0)
         }
         Cmd::Compare {

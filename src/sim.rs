@@ -81,6 +81,11 @@ pub fn run(loaded: &LoadedScene, opts: &RunOptions) -> anyhow::Result<Summary> {
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| anyhow::anyhow!("cannot create output directory {}: {e}", opts.out_dir.display()))?;
     let mut b = build(loaded)?;
+    if !opts.quiet && !opts.resume {
+        for note in crate::boundary::lattice_top_notes(&scene.regions, scene.dx) {
+            eprintln!("note: {note}");
+        }
+    }
     let (mut summary, mut rec, mut t, wall0, mut sched) = if opts.resume {
         let ck = checkpoint::read(&opts.out_dir)?;
         let r = checkpoint::restore(ck, loaded, &mut b, &opts.out_dir)?;

@@ -230,3 +230,30 @@ fn submarine_block_is_loaded_from_its_first_step() {
     assert!(filled > 0);
     assert!(fp < -0.6 * hydrostatic, "fp_x {fp} N/m against −{hydrostatic:.0}");
 }
+
+/// The submarine block's peak speed and stop time (speed below 0.02 m/s after 0.3 s) at two
+/// resolutions that put the free surface on the lattice's top (dx = 1/28 and 1/37 m: the
+/// depth, 1 m, is a whole number of rows): within 2 % of each other. Measured (6 s runs):
+/// 0.738 / 0.737 m/s, 1.112 / 1.104 s; at dx 0.036 and 0.027, whose water stands 8 mm and 1 mm
+/// off, the peak was 0.789 / 0.763 m/s (README, "Choose dx to divide the water's depth").
+#[test]
+fn submarine_block_agrees_at_two_resolutions_that_divide_the_depth() {
+    let mut res = vec![];
+    for n in [28.0, 37.0] {
+        let dx = 1.0 / n;
+        let out = run_ok(&scene("heinrich_submarine.ron", &[], Some(dx), Some(1.3)), &format!("blocks_depth_fit_{n}"));
+        let off = summary(&out)["particles"]["lattice_top_offset_m"][0].as_f64().expect("offset");
+        assert!(off.abs() < 1e-9, "dx = 1/{n}: the lattice's top is {off} m off the surface");
+        let p = out.join("bodies.csv");
+        let (t, vx, vy) = (times(&p), column(&p, "vx"), column(&p, "vy"));
+        let speed: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| a.hypot(*b)).collect();
+        let peak = speed.iter().copied().fold(0.0, f64::max);
+        let stop = t.iter().zip(&speed).find(|(t, v)| **t > 0.3 && **v < 0.02).map(|(t, _)| *t).unwrap_or(f64::NAN);
+        eprintln!("Heinrich submarine dx 1/{n}: peak {peak:.4} m/s, stops at {stop:.3} s");
+        res.push((peak, stop));
+    }
+    let (a, b) = (res[0], res[1]);
+    assert!(a.0 > 0.5, "the block hardly moved: {} m/s", a.0);
+    assert!((b.0 / a.0 - 1.0).abs() <= 0.02, "peak speeds {} and {} m/s", a.0, b.0);
+    assert!((b.1 / a.1 - 1.0).abs() <= 0.02, "stop times {} and {} s", a.1, b.1);
+}

@@ -15,6 +15,10 @@ pub struct Counts {
     pub gap_filled: usize,
     /// Fluid particles the gap fill's relaxation moved (the added ones included).
     pub gap_relaxed: usize,
+    /// Per fluid region (in scene order), how far the lattice's top lies above the region's
+    /// top, m (`boundary::lattice_top_offset`; null for a disc): where that top is a flat free
+    /// surface, the sampled water stands this much higher than the scene's.
+    pub lattice_top_offset_m: Vec<Option<f64>>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 
 use super::coupling::RapierCoupling;
 use crate::bodies::{BlockDesc, Bodies, MotionDesc, SlideLaw, SolidDesc};
-use crate::boundary::{fill_fluid, in_region, sample_walls, Spacing, WallSample};
+use crate::boundary::{fill_fluid, in_region, lattice_top_offset, sample_walls, Spacing, WallSample};
 use crate::gap_fill::{fill_gaps, GapFill};
 use crate::isph::{Solver, SolverConfig};
 use crate::kernel::Kernel;
@@ -257,6 +257,7 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
         body: walls.len() - n_fixed,
         gap_filled: gaps.inserted,
         gap_relaxed: gaps.relaxed,
+        lattice_top_offset_m: s.regions.iter().map(|r| lattice_top_offset(r, dx)).collect(),
     };
     let solver = Solver::new(solver_config(s));
     Ok(Built {
