@@ -176,11 +176,74 @@ pub fn fluid_ellipse(parts: &Particles) -> Option<FluidEllipse> {
     })
 }
 
+/// Share of the fluid particles a connected body of water must hold to count for
+/// [`runup_of_water`]: the water of a reservoir or a dam break is one body; a splash, a droplet
+/// or a particle skating up a wall is not.
+pub const WATER_BODY_SHARE: f64 = 0.05;
+
+/// Which fluid particles belong to a body of water: the connected sets of fluid particles,
+/// linked where two lie within 2·dx of each other, that hold at least [`WATER_BODY_SHARE`]
+/// of the fluid. Union–find over a grid of 2·dx cells (sorted, so deterministic).
+pub fn water_bodies(parts: &Particles, dx: f64) -> Vec<bool> {
+    let nf = parts.nf;
+    let link = 2.0 * dx;
+    let pos = &parts.pos[..nf];
+    let cell = |p: [f64; 2]| ((p[0] / link).floor() as i64, (p[1] / link).floor() as i64);
+    let mut order: Vec<((i64, i64), u32)> = pos.iter().enumerate().map(|(i, &p)| (cell(p), i as u32)).collect();
+    order.sort_unstable();
+    let mut parent: Vec<u32> = (0..nf as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            parent[i as usize] = parent[parent[i as usize] as usize];
+            i = parent[i as usize];
+        }
+        i
+    }
+    let l2 = link * link;
+    for &(c, i) in &order {
+        // Each pair once: the cell itself (j > i) and the four cells after it in (y, x) order.
+        for (ex, ey) in [(0, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+            let key = (c.0 + ex, c.1 + ey);
+            let start = order.partition_point(|o| o.0 < key);
+            for &(_, j) in order[start..].iter().take_while(|o| o.0 == key) {
+                if (ex, ey) == (0, 0) && j <= i {
+                    continue;
+                }
+                let (a, b) = (pos[i as usize], pos[j as usize]);
+                if (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) < l2 {
+                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+                    if ri != rj {
+                        parent[ri.max(rj) as usize] = ri.min(rj);
+                    }
+                }
+            }
+        }
+    }
+    let mut size = vec![0usize; nf];
+    for i in 0..nf as u32 {
+        let r = root(&mut parent, i);
+        size[r as usize] += 1;
+    }
+    let min = ((WATER_BODY_SHARE * nf as f64).ceil() as usize).max(1);
+    (0..nf as u32).map(|i| size[root(&mut parent, i) as usize] >= min).collect()
+}
+
 /// Run-up on a boundary: the highest y of a fluid particle within 1.5·dx of any of the given
-/// boundary particles (those of one solid). The solid's particles are binned in cells of
-/// 1.5·dx, so a fluid particle is tested against the 3×3 cells around it, and particles
-/// outside the solid's bounding box (grown by 1.5·dx) are not tested at all.
+/// boundary particles (those of one solid), counting every fluid particle, a stray one
+/// included. The solid's particles are binned in cells of 1.5·dx, so a fluid particle is
+/// tested against the 3×3 cells around it, and particles outside the solid's bounding box
+/// (grown by 1.5·dx) are not tested at all.
 pub fn runup(parts: &Particles, dx: f64, walls: &[u32]) -> Option<f64> {
+    runup_among(parts, dx, walls, None)
+}
+
+/// [`runup`] over the particles of a body of water only (`water` from [`water_bodies`]): a
+/// particle or droplet cut off from the water, skating along the solid, does not count.
+pub fn runup_of_water(parts: &Particles, dx: f64, walls: &[u32], water: &[bool]) -> Option<f64> {
+    runup_among(parts, dx, walls, Some(water))
+}
+
+fn runup_among(parts: &Particles, dx: f64, walls: &[u32], keep: Option<&[bool]>) -> Option<f64> {
     if walls.is_empty() {
         return None;
     }
@@ -215,7 +278,12 @@ pub fn runup(parts: &Particles, dx: f64, walls: &[u32]) -> Option<f64> {
         })
     };
     // A maximum is exact in any order, so the parallel reduction is deterministic.
-    parts.pos[..parts.nf].par_iter().filter(|&&p| near(p)).map(|p| p[1]).reduce_with(f64::max)
+    parts.pos[..parts.nf]
+        .par_iter()
+        .enumerate()
+        .filter(|&(i, &p)| keep.is_none_or(|k| k[i]) && near(p))
+        .map(|(_, p)| p[1])
+        .reduce_with(f64::max)
 }
 
 #[cfg(test)]
@@ -251,6 +319,45 @@ mod tests {
         assert!(brute.is_some());
         assert_eq!(runup(&parts, dx, &walls), brute);
         assert_eq!(runup(&parts, dx, &[]), None);
+        // All of the column is one body of water: the same run-up.
+        let water = water_bodies(&parts, dx);
+        assert!(water.iter().all(|&w| w));
+        assert_eq!(runup_of_water(&parts, dx, &walls, &water), brute);
+    }
+
+    /// A particle skating up the slope, 3 dx from the water, is run-up for [`runup`] and not
+    /// for [`runup_of_water`]; a film reaching up the slope from the water, one particle thick
+    /// and dx apart, is run-up for both.
+    #[test]
+    fn a_stray_particle_is_not_run_up() {
+        let dx = 0.02;
+        let mut parts = column(dx, 1.0, 0.2);
+        let (c, sn) = (15f64.to_radians().cos(), 15f64.to_radians().sin());
+        let slope = |s: f64| [1.0 + s * c, s * sn];
+        // The film: from the water's corner up the slope, dx apart, 0.6 dx off the face.
+        let off = |p: [f64; 2]| [p[0] - 0.6 * dx * sn, p[1] + 0.6 * dx * c];
+        let film: Vec<[f64; 2]> = (0..20).map(|k| off(slope((0.5 + k as f64) * dx))).collect();
+        let film_top = film.last().unwrap()[1];
+        // 4 dx further up the slope than the film's tip: beyond the 2 dx link.
+        let stray = off(slope((0.5 + 19.0 + 4.0) * dx));
+        let nf0 = parts.nf;
+        parts.pos.truncate(nf0);
+        parts.pos.extend(film.iter().copied());
+        parts.pos.push(stray);
+        parts.nf = parts.pos.len();
+        let nf = parts.nf;
+        let walls: Vec<u32> = (0..200)
+            .map(|k| {
+                parts.pos.push(slope(k as f64 * 0.5 * dx));
+                (nf + k) as u32
+            })
+            .collect();
+        let water = water_bodies(&parts, dx);
+        assert!(!water[nf - 1], "the stray particle joined the water");
+        assert!(water[..nf - 1].iter().all(|&w| w), "the film left the water");
+        assert_eq!(runup(&parts, dx, &walls), Some(stray[1]));
+        let r = runup_of_water(&parts, dx, &walls, &water).unwrap();
+        assert!((r - film_top).abs() < 1e-12, "run-up {r}, film top {film_top}");
     }
 
     fn column(dx: f64, w: f64, hgt: f64) -> Particles {

@@ -69,7 +69,7 @@ class Run:
 
     @cached_property
     def runup(self) -> Table | None:
-        """``runup.csv``: ``t`` and the highest wetted y (m) per named solid."""
+        """``runup.csv``: ``t``, the highest y (m) the water wets per named solid, then ``NAME_any``: the same over every fluid particle, a stray one included."""
         return self.table("runup")
 
     @cached_property

@@ -177,7 +177,12 @@ impl Recorder {
                 idx.push(k);
             }
             written.push("runup.csv".into());
-            Some((open("runup.csv", std::iter::once("t".into()).chain(o.runup.iter().cloned()).collect())?, idx))
+            // Per solid the run-up of the water, then (`NAME_any`) that of any fluid particle.
+            let header = std::iter::once("t".into())
+                .chain(o.runup.iter().cloned())
+                .chain(o.runup.iter().map(|n| format!("{n}_any")))
+                .collect();
+            Some((open("runup.csv", header)?, idx))
         };
         let bodies = if b.coupling.is_some() {
             written.push("bodies.csv".into());
@@ -282,8 +287,13 @@ impl Recorder {
                 p.row(t, &vals).map_err(io(&p.path.clone()))?;
             }
             if let Some((r, idx)) = &mut self.runup {
-                let vals: Vec<Option<f64>> =
-                    idx.iter().map(|&i| probes::runup(&b.parts, s.dx, &b.solid_walls[i])).collect();
+                let water = probes::water_bodies(&b.parts, s.dx);
+                let walls = |i: usize| &b.solid_walls[i][..];
+                let vals: Vec<Option<f64>> = idx
+                    .iter()
+                    .map(|&i| probes::runup_of_water(&b.parts, s.dx, walls(i), &water))
+                    .chain(idx.iter().map(|&i| probes::runup(&b.parts, s.dx, walls(i))))
+                    .collect();
                 r.row(t, &vals).map_err(io(&r.path.clone()))?;
             }
             if let Some(f) = &mut self.shape {
