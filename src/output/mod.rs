@@ -29,8 +29,18 @@ impl Series {
     }
 
     /// Reopens a series a checkpoint left at `len` bytes: what was written after the checkpoint
-    /// is cut off, and rows are appended from there.
-    pub fn reopen(path: &Path, len: u64) -> std::io::Result<Self> {
+    /// is cut off, and rows are appended from there. A file whose header is not `header` (a run
+    /// started by a build that wrote other columns) is refused before anything is cut.
+    pub fn reopen(path: &Path, len: u64, header: &[String]) -> std::io::Result<Self> {
+        let want = header.join(",");
+        let mut first = String::new();
+        std::io::BufRead::read_line(&mut std::io::BufReader::new(File::open(path)?), &mut first)?;
+        if first.trim_end() != want {
+            return Err(std::io::Error::other(format!(
+                "its columns `{}` are not the ones this build writes, `{want}`: the run was started by another build",
+                first.trim_end()
+            )));
+        }
         let f = std::fs::OpenOptions::new().write(true).open(path)?;
         let now = f.metadata()?.len();
         if now < len {
@@ -79,4 +89,31 @@ pub fn write_profile(path: &Path, xs: &[f64], ys: &[Option<f64>]) -> std::io::Re
         }
     }
     w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Series;
+
+    /// Resuming cuts a series back to the checkpoint's length, and refuses one whose header is
+    /// not the build's, leaving it as it was.
+    #[test]
+    fn reopen_cuts_back_and_refuses_other_columns() {
+        let dir = std::env::temp_dir().join(format!("slidewave_series_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("runup.csv");
+        let h = |c: &[&str]| c.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let mut s = Series::create(&p, &h(&["t", "coast"])).unwrap();
+        s.row(0.0, &[Some(1.0)]).unwrap();
+        let len = std::fs::metadata(&p).unwrap().len();
+        s.row(0.1, &[Some(2.0)]).unwrap();
+        drop(s);
+        let before = std::fs::read_to_string(&p).unwrap();
+        let e = Series::reopen(&p, len, &h(&["t", "coast", "coast_any"])).err().expect("refused");
+        assert!(e.to_string().contains("t,coast"), "{e}");
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), before);
+        drop(Series::reopen(&p, len, &h(&["t", "coast"])).unwrap());
+        assert_eq!(std::fs::metadata(&p).unwrap().len(), len);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

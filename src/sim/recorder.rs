@@ -110,7 +110,7 @@ impl Recorder {
                     let len = lens.get(name).ok_or_else(|| {
                         anyhow::anyhow!("the checkpoint has no length for {}: it was not written then", p.display())
                     })?;
-                    Series::reopen(&p, *len).map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", p.display()))
+                    Series::reopen(&p, *len, &header).map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", p.display()))
                 }
             }
         };
