@@ -118,6 +118,12 @@ impl Solver {
         let lmat = &self.ws.lmat;
         let (vel, wacc, flag) = (&parts.vel, &parts.wall_acc, &parts.flag);
         let off = self.solve_wall_offset();
+        let tangents = super::wall_tangent::WallTangents::new(
+            &self.ws.wall_tan,
+            self.ws.wall_tan_on,
+            &parts.wall_owner,
+            &parts.wall_normal,
+        );
         let mut rhs = std::mem::take(&mut self.ws.rhs);
         let mut dens = std::mem::take(&mut self.ws.density_source);
         let mut support = std::mem::take(&mut self.ws.supported);
@@ -177,10 +183,10 @@ impl Solver {
                         a_wall += aij;
                         // r_w − r_i = −r_iw.
                         let acc = off.at(wacc[j - nf], true);
-                        wall_a -= aij * rho0 * (acc[0] * p.rx + acc[1] * p.ry);
+                        wall_a -= aij * rho0 * tangents.dot(i, j - nf, acc, p.rx, p.ry);
                         if off.with_acceleration() {
                             let acc0 = off.at(wacc[j - nf], false);
-                            wall_0 -= aij * rho0 * (acc0[0] * p.rx + acc0[1] * p.ry);
+                            wall_0 -= aij * rho0 * tangents.dot(i, j - nf, acc0, p.rx, p.ry);
                         }
                     } else {
                         a_fluid += aij;
@@ -298,6 +304,12 @@ impl Solver {
         let (nl, us, lmat, vel0) = (&this.nl, &this.ws.u_star, &this.ws.lmat, &this.ws.vel0);
         let (lambda, bulk) = (&this.ws.lambda, &this.ws.bulk);
         let (p, flag, wacc) = (&parts.p, &parts.flag, &parts.wall_acc);
+        let tangents = super::wall_tangent::WallTangents::new(
+            &this.ws.wall_tan,
+            this.ws.wall_tan_on,
+            &parts.wall_owner,
+            &parts.wall_normal,
+        );
         parts.vel[..nf]
             .par_iter_mut()
             .zip(parts.acc.par_iter_mut())
@@ -337,7 +349,7 @@ impl Solver {
                             p[j] - p[i]
                         } else {
                             let a = off.at(wacc[j - nf], carry);
-                            -rho0 * (a[0] * q.rx + a[1] * q.ry)
+                            -rho0 * tangents.dot(i, j - nf, a, q.rx, q.ry)
                         };
                         let gw = q.grad();
                         s[0] += v * (base + dp) * gw[0];

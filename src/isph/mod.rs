@@ -23,6 +23,7 @@ mod sensor;
 mod step;
 mod surface;
 mod viscous;
+mod wall_tangent;
 
 pub use energy::{EnergyStep, EnergyTotals};
 pub use sensor::{wall_kernel_integral, SensorPatch};
@@ -215,6 +216,17 @@ pub(crate) struct Workspace {
     pub div_r: Vec<f64>,
     /// Renormalisation matrix L_i = M_i^{-T}, row-major.
     pub lmat: Vec<[f64; 4]>,
+    /// The fluid's own pressure gradient next to fixed walls (`modified.wall_tangential:
+    /// Fluid`), and whether this step's wall terms take it (`wall_tangent`).
+    pub(crate) wall_tan: Vec<wall_tangent::TangentRow>,
+    pub(crate) wall_tan_on: bool,
+    /// The fluid particles with a fixed wall in their support, and their rows and right-hand
+    /// side changes from the solved pressure (`Solver::refresh_wall_tangents`).
+    pub(crate) wall_tan_near: Vec<u32>,
+    pub(crate) wall_tan_new: Vec<wall_tangent::TangentRow>,
+    pub(crate) wall_tan_delta: Vec<f64>,
+    /// Whether the last PPE was pinned at one particle (a closed box: `assemble_ppe`).
+    pub(crate) pinned: bool,
     /// Σ_j V_j ∇W_ij (concentration gradient), for shifting and surface normals.
     pub grad_c: Vec<[f64; 2]>,
     /// The same with the anti-pairing factor, for shifting; written only where

@@ -232,6 +232,7 @@ impl Solver {
             };
         }
         let pinned = k as usize == nf && nf > 0;
+        ws.pinned = pinned;
         if pinned {
             ws.unknown[0] = u32::MAX;
             ws.unknown_of.remove(0);
@@ -395,8 +396,14 @@ impl Solver {
             }
             info
         };
-        let ws = &mut self.ws;
-        ws.reordered = false;
+        self.ws.reordered = false;
+        self.scatter_pressure(parts);
+        Ok(info)
+    }
+
+    /// The solution onto the fluid particles' pressure.
+    pub(crate) fn scatter_pressure(&self, parts: &mut Particles) {
+        let ws = &self.ws;
         let (unknown, x, flag) = (&ws.unknown, &ws.x, &parts.flag);
         // Dirichlet particles keep the surface value set before assembly.
         parts.p.par_iter_mut().enumerate().for_each(|(i, p)| {
@@ -407,7 +414,6 @@ impl Solver {
                 *p = 0.0;
             }
         });
-        Ok(info)
     }
 }
 

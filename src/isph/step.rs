@@ -354,10 +354,13 @@ impl Solver {
             self.exchange_hydrostatic(parts, true);
         });
         rep.unknowns = timed(&mut times.pressure_assemble, || {
+            self.wall_tangents(parts);
             self.ppe_source_modified(parts, dt);
             self.assemble_ppe(parts)
         });
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
+            .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+        rep.ppe.iterations += timed(&mut times.pressure_solve, || self.refresh_wall_tangents(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
         rep.held = self.ws.held.iter().filter(|&&h| h).count();
         rep.pockets = self.ws.pockets;
@@ -434,6 +437,8 @@ impl Solver {
             );
         }
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
+            .map_err(|what| StepError::Pressure { t: 0.0, what })?;
+        rep.ppe.iterations += timed(&mut times.pressure_solve, || self.refresh_wall_tangents(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
         rep.held = self.ws.held.iter().filter(|&&h| h).count();
         rep.pockets = self.ws.pockets;

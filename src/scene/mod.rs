@@ -387,6 +387,29 @@ pub enum WallDivergence {
     Body,
 }
 
+/// What a fixed wall's pressure carries along the wall, in the extrapolation
+/// P_w = P_i + ρ a_n (n·(r_w − r_i)) + ρ G_t (t·(r_w − r_i)) (n the wall's normal, t its tangent,
+/// a = g − a_w). The wall's Neumann condition fixes only the normal part, a_n = a·n.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub enum WallTangential {
+    /// G_t = a·t: the whole of ρ(g − a_w)·(r_w − r_i), hydrostatic along the wall too (the
+    /// default). Exact for water at rest, but it holds up a film one particle thick, or a lone
+    /// particle, against gravity along a slope: on a 30° incline a film slid at 0.69 g sin θ
+    /// and a lone particle not at all, and on the Heinrich coast one particle skated up to
+    /// 1.50 m (VALIDATION.md, "The walls' pressure along the wall").
+    Hydrostatic,
+    /// G_t = a·t where the fluid around the particle spans two dimensions, the fluid's own
+    /// derivative of P/ρ along the wall where it lies along the wall only (a film one particle
+    /// thick), blended in between, and 0 with no fluid along the wall, from the pressure the
+    /// PPE solves with them (`isph::wall_tangent`). The film and the lone particle slide at
+    /// 0.998 g sin θ, water at rest is as with `Hydrostatic`, and Martin & Moyce meets its
+    /// front target at three steps; but the Heinrich 4 m trough at dx 0.036 moves 3.4 % / 7.1 %
+    /// (prescribed / dynamic block) from the default step to a quarter of it, against 1.8 % /
+    /// 3.4 %, which is why it is not the default. Fixed solids only: a moving body's walls keep
+    /// `Hydrostatic`, as do all walls with `wall_hydrostatic: false` or `projection: Exact`.
+    Fluid,
+}
+
 /// How positions advance over a step.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 pub enum Advection {
@@ -495,6 +518,8 @@ pub struct ModifiedOptions {
     /// (that gradient's adjoint).
     pub divergence: Divergence,
     pub wall_divergence: WallDivergence,
+    /// The fixed walls' pressure along the wall: hydrostatic, or the fluid's own gradient.
+    pub wall_tangential: WallTangential,
     pub advection: Advection,
     /// Solve for the dynamic pressure p_d = P − ρ g·r instead of the total pressure P. The
     /// hydrostatic part's gradient is ρg exactly, so gravity and it cancel analytically, the
@@ -551,6 +576,7 @@ impl Default for ModifiedOptions {
             gradient: PressureGradient::Renormalised,
             divergence: Divergence::Compatible,
             wall_divergence: WallDivergence::Body,
+            wall_tangential: WallTangential::Hydrostatic,
             advection: Advection::Trapezoid,
             hydrostatic_split: false,
             projection: Projection::Approximate,
