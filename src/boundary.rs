@@ -165,23 +165,25 @@ pub fn region_bbox(r: &Region) -> (P2, P2) {
 /// and that surface (the water over the submarine block) is there at some dx and not at others.
 /// dx = H/n makes δ = 0.
 pub fn lattice_top_offset(r: &Region, dx: f64) -> Option<f64> {
-    if matches!(r, Region::Circle { .. }) {
-        return None;
-    }
-    let (min, max) = region_bbox(r);
-    let h = max.1 - min.1;
-    Some(((h / dx).round() * dx - h).clamp(-0.5 * dx, 0.5 * dx))
+    let h = lattice_height(r)?;
+    Some((h / dx).round() * dx - h)
 }
 
 /// The spacing nearest dx that divides a region's height, H/round(H/dx), with its top y, for
 /// [`lattice_top_offset`]'s message; `None` for a disc.
 pub fn fitting_dx(r: &Region, dx: f64) -> Option<(f64, f64)> {
+    let h = lattice_height(r)?;
+    Some((h / (h / dx).round().max(1.0), region_bbox(r).1 .1))
+}
+
+/// The height H of a region's bounding box, over which [`fill_fluid`] lays its rows; `None`
+/// for a disc, whose lattice is cut by the circle, not by a top.
+fn lattice_height(r: &Region) -> Option<f64> {
     if matches!(r, Region::Circle { .. }) {
         return None;
     }
     let (min, max) = region_bbox(r);
-    let h = max.1 - min.1;
-    Some((h / (h / dx).round().max(1.0), max.1))
+    Some(max.1 - min.1)
 }
 
 /// One line per region whose lattice top is off its top by more than dx/1000

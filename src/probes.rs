@@ -183,49 +183,73 @@ pub const WATER_BODY_SHARE: f64 = 0.05;
 
 /// Which fluid particles belong to a body of water: the connected sets of fluid particles,
 /// linked where two lie within 2·dx of each other, that hold at least [`WATER_BODY_SHARE`]
-/// of the fluid. Union–find over a grid of 2·dx cells (sorted, so deterministic).
-pub fn water_bodies(parts: &Particles, dx: f64) -> Vec<bool> {
-    let nf = parts.nf;
-    let link = 2.0 * dx;
-    let pos = &parts.pos[..nf];
-    let cell = |p: [f64; 2]| ((p[0] / link).floor() as i64, (p[1] / link).floor() as i64);
-    let mut order: Vec<((i64, i64), u32)> = pos.iter().enumerate().map(|(i, &p)| (cell(p), i as u32)).collect();
-    order.sort_unstable();
-    let mut parent: Vec<u32> = (0..nf as u32).collect();
-    fn root(parent: &mut [u32], mut i: u32) -> u32 {
-        while parent[i as usize] != i {
-            parent[i as usize] = parent[parent[i as usize] as usize];
-            i = parent[i as usize];
+/// of the fluid. Union–find over a grid of 2·dx cells (sorted, so deterministic). A run keeps
+/// one of these and its buffers between probe samples ([`WaterBodies::find`]).
+#[derive(Default)]
+pub struct WaterBodies {
+    order: Vec<((i64, i64), u32)>,
+    parent: Vec<u32>,
+    size: Vec<usize>,
+    water: Vec<bool>,
+}
+
+impl WaterBodies {
+    /// One flag per fluid particle: whether it belongs to a body of water.
+    pub fn find(&mut self, parts: &Particles, dx: f64) -> &[bool] {
+        let nf = parts.nf;
+        let link = 2.0 * dx;
+        let pos = &parts.pos[..nf];
+        let cell = |p: [f64; 2]| ((p[0] / link).floor() as i64, (p[1] / link).floor() as i64);
+        let (order, parent) = (&mut self.order, &mut self.parent);
+        order.clear();
+        order.extend(pos.iter().enumerate().map(|(i, &p)| (cell(p), i as u32)));
+        order.sort_unstable();
+        parent.clear();
+        parent.extend(0..nf as u32);
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                parent[i as usize] = parent[parent[i as usize] as usize];
+                i = parent[i as usize];
+            }
+            i
         }
-        i
-    }
-    let l2 = link * link;
-    for &(c, i) in &order {
-        // Each pair once: the cell itself (j > i) and the four cells after it in (y, x) order.
-        for (ex, ey) in [(0, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
-            let key = (c.0 + ex, c.1 + ey);
-            let start = order.partition_point(|o| o.0 < key);
-            for &(_, j) in order[start..].iter().take_while(|o| o.0 == key) {
-                if (ex, ey) == (0, 0) && j <= i {
-                    continue;
-                }
-                let (a, b) = (pos[i as usize], pos[j as usize]);
-                if (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) < l2 {
-                    let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-                    if ri != rj {
-                        parent[ri.max(rj) as usize] = ri.min(rj);
+        let l2 = link * link;
+        for &(c, i) in order.iter() {
+            // Each pair once: the cell itself (j > i) and the four cells after it in (y, x) order.
+            for (ex, ey) in [(0, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+                let key = (c.0 + ex, c.1 + ey);
+                let start = order.partition_point(|o| o.0 < key);
+                for &(_, j) in order[start..].iter().take_while(|o| o.0 == key) {
+                    if (ex, ey) == (0, 0) && j <= i {
+                        continue;
+                    }
+                    let (a, b) = (pos[i as usize], pos[j as usize]);
+                    if (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) < l2 {
+                        let (ri, rj) = (root(parent, i), root(parent, j));
+                        if ri != rj {
+                            parent[ri.max(rj) as usize] = ri.min(rj);
+                        }
                     }
                 }
             }
         }
+        self.size.clear();
+        self.size.resize(nf, 0);
+        for i in 0..nf as u32 {
+            let r = root(parent, i);
+            self.size[r as usize] += 1;
+        }
+        let min = ((WATER_BODY_SHARE * nf as f64).ceil() as usize).max(1);
+        self.water.clear();
+        let size = &self.size;
+        self.water.extend((0..nf as u32).map(|i| size[root(parent, i) as usize] >= min));
+        &self.water
     }
-    let mut size = vec![0usize; nf];
-    for i in 0..nf as u32 {
-        let r = root(&mut parent, i);
-        size[r as usize] += 1;
-    }
-    let min = ((WATER_BODY_SHARE * nf as f64).ceil() as usize).max(1);
-    (0..nf as u32).map(|i| size[root(&mut parent, i) as usize] >= min).collect()
+}
+
+/// [`WaterBodies::find`] with buffers of its own.
+pub fn water_bodies(parts: &Particles, dx: f64) -> Vec<bool> {
+    WaterBodies::default().find(parts, dx).to_vec()
 }
 
 /// Run-up on a boundary: the highest y of a fluid particle within 1.5·dx of any of the given

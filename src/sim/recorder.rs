@@ -35,6 +35,7 @@ pub struct Recorder {
     profiles_done: usize,
     scratch_u: Vec<u32>,
     scratch_front: Vec<(f64, u32)>,
+    scratch_water: probes::WaterBodies,
     written: Vec<String>,
 }
 
@@ -234,6 +235,7 @@ impl Recorder {
             profiles_done: 0,
             scratch_u: vec![],
             scratch_front: vec![],
+            scratch_water: Default::default(),
             written,
         })
     }
@@ -287,11 +289,11 @@ impl Recorder {
                 p.row(t, &vals).map_err(io(&p.path.clone()))?;
             }
             if let Some((r, idx)) = &mut self.runup {
-                let water = probes::water_bodies(&b.parts, s.dx);
+                let water = self.scratch_water.find(&b.parts, s.dx);
                 let walls = |i: usize| &b.solid_walls[i][..];
                 let vals: Vec<Option<f64>> = idx
                     .iter()
-                    .map(|&i| probes::runup_of_water(&b.parts, s.dx, walls(i), &water))
+                    .map(|&i| probes::runup_of_water(&b.parts, s.dx, walls(i), water))
                     .chain(idx.iter().map(|&i| probes::runup(&b.parts, s.dx, walls(i))))
                     .collect();
                 r.row(t, &vals).map_err(io(&r.path.clone()))?;
