@@ -438,8 +438,6 @@ impl Solver {
         }
         rep.ppe = timed(&mut times.pressure_solve, || self.solve_ppe(parts))
             .map_err(|what| StepError::Pressure { t: 0.0, what })?;
-        rep.ppe.iterations += timed(&mut times.pressure_solve, || self.refresh_wall_tangents(parts))
-            .map_err(|what| StepError::Pressure { t: 0.0, what })?;
         rep.held = self.ws.held.iter().filter(|&&h| h).count();
         rep.pockets = self.ws.pockets;
         rep.ppe_retried = self.ws.ppe_retried;
