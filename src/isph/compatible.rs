@@ -86,71 +86,70 @@ impl Solver {
         });
         let (bulk, walls, lmat) = (&ws.bulk, &ws.bulk_walls, &ws.lmat);
         let on = |i: usize| bulk[i] && !walls[i];
-        // b, the Jacobi diagonal, and Σ_i (Σ_j |∇W_ij|)², the scale of the row sums.
-        // (Σ_j |∇W_ij|)² goes to pair_z[i][0] first, and is summed in fixed chunks: a rayon
-        // sum's split depends on work stealing, and the run would not be deterministic.
-        ws.pair_b.par_iter_mut().zip(ws.pair_diag.par_iter_mut()).zip(ws.pair_z.par_iter_mut()).enumerate().for_each(
-            |(i, ((b, d), g2))| {
-                *b = [0.0; 2];
-                *d = 1.0;
-                *g2 = [0.0; 2];
-                if !on(i) {
-                    return;
-                }
-                let li = lmat[i];
-                let (mut s, mut dg, mut gross) = ([0.0; 2], 0.0, 0.0);
-                for p in nl.of(i) {
-                    let j = p.j as usize;
-                    if j == i || j >= nf {
-                        continue;
-                    }
-                    let q = a_grad(li, lmat[j], bulk[j], p.grad());
-                    s[0] += q[0];
-                    s[1] += q[1];
-                    dg += p.w;
-                    gross += p.fg.abs() * p.r2().sqrt();
-                }
-                *b = s;
-                *d = if dg > 0.0 { dg } else { 1.0 };
-                *g2 = [gross * gross, 0.0];
-            },
-        );
-        let g2 = &ws.pair_z;
-        let scale2 = ops::chunked_sum_ro(nf, |a, e| g2[a..e].iter().map(|v| v[0]).sum());
-        // The system's rows, once a step: each iteration then reads 16 bytes an entry instead of
-        // walking the 40-byte pairs (most of the solve's time on the submarine scene).
+        // The system's rows, once a step, in one walk over the pairs with b, the Jacobi diagonal
+        // and (Σ_j |∇W_ij|)², the scale of the row sums: each iteration then reads 16 bytes an
+        // entry instead of walking the 40-byte pairs (most of the solve's time on the submarine
+        // scene).
         ws.lam_offset.resize(nf + 1, 0);
         ws.lam_offset[0] = 0;
         for i in 0..nf {
             ws.lam_offset[i + 1] = ws.lam_offset[i] + if on(i) { nl.of(i).len() } else { 0 };
         }
         ws.lam_entries.resize(ws.lam_offset[nf], (0, 0.0));
-        ws.lam_count.resize(nf, 0);
-        super::pressure::par_rows(&mut ws.lam_entries, &mut ws.lam_count, &ws.lam_offset, |i, out, count| {
-            let mut k = 0;
-            if on(i) {
-                for p in nl.of(i) {
-                    let j = p.j as usize;
-                    if j != i && j < nf && on(j) {
-                        out[k] = (j as u32, p.w);
-                        k += 1;
-                    }
+        ws.lam_rows.resize(nf, LamRow::default());
+        super::pressure::par_rows(&mut ws.lam_entries, &mut ws.lam_rows, &ws.lam_offset, |i, out, row| {
+            *row = LamRow { count: 0, b: [0.0; 2], diag: 1.0, gross2: 0.0 };
+            if !on(i) {
+                return;
+            }
+            let li = lmat[i];
+            let (mut k, mut s, mut dg, mut gross) = (0, [0.0; 2], 0.0, 0.0);
+            for p in nl.of(i) {
+                let j = p.j as usize;
+                if j == i || j >= nf {
+                    continue;
+                }
+                let q = a_grad(li, lmat[j], bulk[j], p.grad());
+                s[0] += q[0];
+                s[1] += q[1];
+                dg += p.w;
+                gross += p.fg.abs() * p.r2().sqrt();
+                if on(j) {
+                    out[k] = (j as u32, p.w);
+                    k += 1;
                 }
             }
-            *count = k as u32;
+            *row = LamRow { count: k as u32, b: s, diag: if dg > 0.0 { dg } else { 1.0 }, gross2: gross * gross };
         });
-        let (entries, count, offset) = (&ws.lam_entries, &ws.lam_count, &ws.lam_offset);
+        // Element-wise passes over a vector this short stay on the calling thread: a fork costs
+        // more than the pass (`ops::par_len`), and the solve makes several an iteration.
+        let ew = if ops::par_len(2 * nf) { 1024 } else { nf.max(1) };
+        let rows = &ws.lam_rows;
+        ws.pair_b
+            .par_iter_mut()
+            .zip(ws.pair_diag.par_iter_mut())
+            .zip(ws.pair_z.par_iter_mut())
+            .enumerate()
+            .with_min_len(ew)
+            .for_each(|(i, ((b, d), g2))| {
+                (*b, *d, *g2) = (rows[i].b, rows[i].diag, [rows[i].gross2, 0.0]);
+            });
+        // Summed in fixed chunks: a rayon sum's split depends on work stealing, and the run
+        // would not be deterministic.
+        let g2 = &ws.pair_z;
+        let scale2 = ops::chunked_sum_ro(nf, |a, e| g2[a..e].iter().map(|v| v[0]).sum());
+        let (entries, rows, offset) = (&ws.lam_entries, &ws.lam_rows, &ws.lam_offset);
         let (b, diag) = (&ws.pair_b, &ws.pair_diag);
         // y_i = Σ_j W_ij (x_i − x_j) over the fluid neighbours, x = 0 off the constrained rows.
         let apply = |x: &[[f64; 2]], y: &mut [[f64; 2]]| {
-            y.par_iter_mut().enumerate().for_each(|(i, yi)| {
+            y.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, yi)| {
                 *yi = [0.0; 2];
                 if !on(i) {
                     return;
                 }
                 let d = diag[i];
                 let mut s = [d * x[i][0], d * x[i][1]];
-                for &(j, w) in &entries[offset[i]..offset[i] + count[i] as usize] {
+                for &(j, w) in &entries[offset[i]..offset[i] + rows[i].count as usize] {
                     let xj = x[j as usize];
                     s[0] -= w * xj[0];
                     s[1] -= w * xj[1];
@@ -164,7 +163,7 @@ impl Solver {
         // leave λ = 0.
         let scale = scale2.sqrt();
         let bnorm = dot(b, b).sqrt();
-        lam.par_iter_mut().enumerate().for_each(|(i, l)| {
+        lam.par_iter_mut().enumerate().with_min_len(ew).for_each(|(i, l)| {
             if !on(i) || bnorm <= 1e-10 * scale {
                 *l = [0.0; 2];
             }
@@ -174,8 +173,10 @@ impl Solver {
             return;
         }
         apply(lam, ap);
-        r.par_iter_mut().enumerate().for_each(|(i, ri)| *ri = [b[i][0] - ap[i][0], b[i][1] - ap[i][1]]);
-        z.par_iter_mut().enumerate().for_each(|(i, zi)| *zi = [r[i][0] / diag[i], r[i][1] / diag[i]]);
+        r.par_iter_mut().zip(z.par_iter_mut()).enumerate().with_min_len(ew).for_each(|(i, (ri, zi))| {
+            *ri = [b[i][0] - ap[i][0], b[i][1] - ap[i][1]];
+            *zi = [ri[0] / diag[i], ri[1] / diag[i]];
+        });
         pdir.copy_from_slice(z);
         let mut rz = dot(r, z);
         let mut it = 0;
@@ -186,19 +187,21 @@ impl Solver {
                 break;
             }
             let a = rz / pap;
-            lam.par_iter_mut().zip(pdir.par_iter()).for_each(|(l, p)| {
-                l[0] += a * p[0];
-                l[1] += a * p[1];
-            });
-            r.par_iter_mut().zip(ap.par_iter()).for_each(|(ri, q)| {
-                ri[0] -= a * q[0];
-                ri[1] -= a * q[1];
-            });
-            z.par_iter_mut().enumerate().for_each(|(i, zi)| *zi = [r[i][0] / diag[i], r[i][1] / diag[i]]);
+            // λ += a p, r −= a Ap and z = D⁻¹ r in one pass.
+            lam.par_iter_mut().zip(r.par_iter_mut()).zip(z.par_iter_mut()).enumerate().with_min_len(ew).for_each(
+                |(i, ((l, ri), zi))| {
+                    let (p, q) = (pdir[i], ap[i]);
+                    l[0] += a * p[0];
+                    l[1] += a * p[1];
+                    ri[0] -= a * q[0];
+                    ri[1] -= a * q[1];
+                    *zi = [ri[0] / diag[i], ri[1] / diag[i]];
+                },
+            );
             let rz_new = dot(r, z);
             let beta = rz_new / rz;
             rz = rz_new;
-            pdir.par_iter_mut().zip(z.par_iter()).for_each(|(p, zi)| {
+            pdir.par_iter_mut().zip(z.par_iter()).with_min_len(ew).for_each(|(p, zi)| {
                 p[0] = zi[0] + beta * p[0];
                 p[1] = zi[1] + beta * p[1];
             });
@@ -206,6 +209,16 @@ impl Solver {
         }
         ws.lambda_iterations = it;
     }
+}
+
+/// One row of the λ system: its off-diagonal entries' count, b = Σ_j A_ij ∇W_ij, the Jacobi
+/// diagonal Σ_j W_ij and (Σ_j |∇W_ij|)².
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LamRow {
+    pub count: u32,
+    pub b: [f64; 2],
+    pub diag: f64,
+    pub gross2: f64,
 }
 
 /// A_ij ∇W_ij: ½ (L_i + L_j) g between two bulk rows, L_i g otherwise (L row-major).

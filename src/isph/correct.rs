@@ -140,6 +140,11 @@ impl Solver {
                 // The walls' term with and without the bodies' acceleration, and the row's
                 // Laplacian weight from fluid and from walls, for `ROW_SUPPORT`.
                 let (mut wall_a, mut wall_0, mut a_fluid, mut a_wall) = (0.0, 0.0, 0.0, 0.0);
+                // The compatible rows' sums, in the same walk over the pairs:
+                // (D u)_i = Σ_k V w_ik·u_k + V (Σ_j q_ij)·u_i (`isph::compatible`).
+                let compatible_row = compatible && bulk[i];
+                let (li, lam_i) = if compatible_row { (lmat[i], lambda[i]) } else { ([0.0; 4], [0.0; 2]) };
+                let (mut sum_q, mut dc, mut dcn) = ([0.0; 2], 0.0, 0.0);
                 for p in nl.of(i) {
                     let j = p.j as usize;
                     interior |= j < nf && j != i && flag[j] == SurfaceFlag::Interior;
@@ -190,6 +195,22 @@ impl Solver {
                         }
                     } else {
                         a_fluid += aij;
+                        if compatible_row {
+                            let q = super::compatible::pair_weight(li, lmat[j], bulk[j], g0, p.w, lam_i, lambda[j]);
+                            sum_q[0] += q[0];
+                            sum_q[1] += q[1];
+                            let w = if bulk[j] {
+                                q
+                            } else if flag[j] == SurfaceFlag::Isolated {
+                                [0.0; 2]
+                            } else {
+                                super::compatible::l_grad(lmat[j], g0)
+                            };
+                            dc += w[0] * us[j][0] + w[1] * us[j][1];
+                            if relax > 0.0 {
+                                dcn += w[0] * vel[j][0] + w[1] * vel[j][1];
+                            }
+                        }
                     }
                 }
                 if renormalised {
@@ -200,34 +221,10 @@ impl Solver {
                 // uⁿ's divergence by the operator of the compatible or the adjoint rows, for the
                 // relaxation's feedback.
                 let mut div_n_bulk = None;
-                if compatible && bulk[i] {
-                    // (D u)_i = Σ_k V w_ik·u_k + V (Σ_j q_ij)·u_i (`isph::compatible`).
-                    let (li, lam_i) = (lmat[i], lambda[i]);
-                    let (mut sum_q, mut d, mut dn) = ([0.0; 2], 0.0, 0.0);
-                    for p in nl.of(i) {
-                        let j = p.j as usize;
-                        if j == i || j >= nf {
-                            continue;
-                        }
-                        let g = p.grad();
-                        let q = super::compatible::pair_weight(li, lmat[j], bulk[j], g, p.w, lam_i, lambda[j]);
-                        sum_q[0] += q[0];
-                        sum_q[1] += q[1];
-                        let w = if bulk[j] {
-                            q
-                        } else if flag[j] == SurfaceFlag::Isolated {
-                            [0.0; 2]
-                        } else {
-                            super::compatible::l_grad(lmat[j], g)
-                        };
-                        d += w[0] * us[j][0] + w[1] * us[j][1];
-                        if relax > 0.0 {
-                            dn += w[0] * vel[j][0] + w[1] * vel[j][1];
-                        }
-                    }
-                    div = v * (d + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
+                if compatible_row {
+                    div = v * (dc + sum_q[0] * ui[0] + sum_q[1] * ui[1]);
                     if relax > 0.0 {
-                        div_n_bulk = Some(v * (dn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
+                        div_n_bulk = Some(v * (dcn + sum_q[0] * uni[0] + sum_q[1] * uni[1]));
                     }
                 }
                 if adjoint && flag[i] == SurfaceFlag::Interior && !near_surface[i] && !touches_body[i] {

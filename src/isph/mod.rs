@@ -204,10 +204,11 @@ pub(crate) struct Workspace {
     pub bulk_walls: Vec<bool>,
     pub pair_b: Vec<[f64; 2]>,
     pub pair_diag: Vec<f64>,
-    /// The λ system's off-diagonal entries (column, W_ij) row by row, each row's count, and
-    /// where each row's slot starts (a row's slot is as long as its pair list).
+    /// The λ system's off-diagonal entries (column, W_ij) row by row, each row's count and
+    /// right-hand side, and where each row's slot starts (a row's slot is as long as its pair
+    /// list).
     pub lam_entries: Vec<(u32, f64)>,
-    pub lam_count: Vec<u32>,
+    pub lam_rows: Vec<compatible::LamRow>,
     pub lam_offset: Vec<usize>,
     pub pair_r: Vec<[f64; 2]>,
     pub pair_z: Vec<[f64; 2]>,
