@@ -298,18 +298,36 @@ fn a_diverging_run_stops_with_a_diagnosis_and_intact_outputs() {
 /// of the uninterrupted run.
 #[test]
 fn compatible_divergence_repeats_and_resumes_bit_for_bit() {
-    let set = ["--set", "modified.divergence=Compatible"];
+    repeats_and_resumes_bit_for_bit(&["modified.divergence=Compatible"], "compatible", END, 0.3);
+}
+
+/// `modified.wall_tangential: Fluid` builds the fixed walls' rows from the last step's pressure
+/// (which the particles carry into a checkpoint) and solves the PPE a second time from the
+/// solved one: the same guarantees hold with it. On this scene it changes the run from about
+/// 0.6 s on (the water thinning over the slope and the coast: the ledger's E differs by 0.8 J/m
+/// at 0.7 s and 9.5 J/m at 1.1 s at dx 0.036), so the run goes to 1.1 s and is killed after a
+/// checkpoint past 0.6 s.
+#[test]
+fn fluid_wall_tangential_repeats_and_resumes_bit_for_bit() {
+    repeats_and_resumes_bit_for_bit(&["modified.wall_tangential=Fluid"], "wall_tangential", "1.1", 0.6);
+}
+
+/// A run with the overrides `sets` to `end` writes the same with and without checkpoints, and
+/// killed after its first checkpoint at or past `kill_after` and resumed, the bytes of the
+/// uninterrupted run.
+fn repeats_and_resumes_bit_for_bit(sets: &[&str], tag: &str, end: &str, kill_after: f64) {
+    let set: Vec<&str> = sets.iter().flat_map(|s| ["--set", *s]).collect();
     let with_ck: Vec<&str> = set.iter().copied().chain(["--checkpoint-every", EVERY]).collect();
-    let r = common::root().join("target/test-runs/checkpoint_compatible_reference");
-    let (code, err) = finish(spawn(&r, &with_ck));
+    let r = common::root().join(format!("target/test-runs/checkpoint_{tag}_reference"));
+    let (code, err) = finish(spawn_until(&r, end, &with_ck));
     assert_eq!(code, 0, "{err}");
-    let d = common::root().join("target/test-runs/checkpoint_compatible_none");
-    let (code, err) = finish(spawn(&d, &set));
+    let d = common::root().join(format!("target/test-runs/checkpoint_{tag}_none"));
+    let (code, err) = finish(spawn_until(&d, end, &set));
     assert_eq!(code, 0, "{err}");
     assert_same_outputs(&r, &d);
-    let k = common::root().join("target/test-runs/checkpoint_compatible_kill9");
-    let mut c = spawn(&k, &with_ck);
-    wait_for(&mut c, &k, |t| t.iter().any(|&t| t >= 0.3));
+    let k = common::root().join(format!("target/test-runs/checkpoint_{tag}_kill9"));
+    let mut c = spawn_until(&k, end, &with_ck);
+    wait_for(&mut c, &k, |t| t.iter().any(|&t| t >= kill_after));
     c.kill().unwrap();
     let _ = c.wait();
     assert!(!k.join("summary.json").exists(), "the run finished before the kill");
