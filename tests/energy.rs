@@ -458,7 +458,10 @@ fn compatible_divergence_relaxed_holds_the_block_and_4m_gauge_at_a_quarter_step(
 /// The same bound with this build's defaults (the anti-pairing factor R = 0.2 in shifting). It
 /// FAILS on the 4 m trough by 0.4 %: peak 0.789 / 0.781 m/s (−1.0 %), stop 1.060 / 1.060 s,
 /// crest +3.48 / +3.45 cm (−0.8 %), trough −8.89 / −8.59 cm (−3.4 %). Kept, ignored, so the
-/// gap stays visible: `cargo test --release --test energy -- --ignored`.
+/// gap stays visible: `cargo test --release --test energy -- --ignored`. Shifting carries the
+/// gap (with `modified.shifting=0` the trough moves +0.9 %, but the water leaks into the block);
+/// the divergence relaxation's weight and the λ tolerance do not (VALIDATION.md, "What moves
+/// the trough with the step").
 #[test]
 #[ignore]
 fn defaults_hold_the_block_and_4m_gauge_at_a_quarter_step() {
