@@ -125,19 +125,15 @@ impl Solver {
         // more than the pass (`ops::par_len`), and the solve makes several an iteration.
         let ew = if ops::par_len(2 * nf) { 1024 } else { nf.max(1) };
         let rows = &ws.lam_rows;
-        ws.pair_b
-            .par_iter_mut()
-            .zip(ws.pair_diag.par_iter_mut())
-            .zip(ws.pair_z.par_iter_mut())
-            .enumerate()
-            .with_min_len(ew)
-            .for_each(|(i, ((b, d), g2))| {
-                (*b, *d, *g2) = (rows[i].b, rows[i].diag, [rows[i].gross2, 0.0]);
-            });
+        // b and the diagonal as flat vectors, for the solve's deterministic dot products.
+        ws.pair_b.par_iter_mut().zip(ws.pair_diag.par_iter_mut()).enumerate().with_min_len(ew).for_each(
+            |(i, (b, d))| {
+                (*b, *d) = (rows[i].b, rows[i].diag);
+            },
+        );
         // Summed in fixed chunks: a rayon sum's split depends on work stealing, and the run
         // would not be deterministic.
-        let g2 = &ws.pair_z;
-        let scale2 = ops::chunked_sum_ro(nf, |a, e| g2[a..e].iter().map(|v| v[0]).sum());
+        let scale2 = ops::chunked_sum_ro(nf, |a, e| rows[a..e].iter().map(|r| r.gross2).sum());
         let (entries, rows, offset) = (&ws.lam_entries, &ws.lam_rows, &ws.lam_offset);
         let (b, diag) = (&ws.pair_b, &ws.pair_diag);
         // y_i = Σ_j W_ij (x_i − x_j) over the fluid neighbours, x = 0 off the constrained rows.
@@ -214,7 +210,7 @@ impl Solver {
 /// One row of the λ system: its off-diagonal entries' count, b = Σ_j A_ij ∇W_ij, the Jacobi
 /// diagonal Σ_j W_ij and (Σ_j |∇W_ij|)².
 #[derive(Clone, Copy, Debug, Default)]
-pub struct LamRow {
+pub(crate) struct LamRow {
     pub count: u32,
     pub b: [f64; 2],
     pub diag: f64,
