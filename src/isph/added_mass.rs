@@ -36,6 +36,8 @@ pub(crate) struct AddedMass {
     /// Accelerations before and after the body step, per body.
     pub a_prev: Vec<[f64; 3]>,
     pub a_new: Vec<[f64; 3]>,
+    /// a − a_prev per degree of freedom (`apply_added_mass`).
+    da: Vec<f64>,
     /// CG iterations of the last refresh (0 when it was not due).
     pub iterations: usize,
 }
@@ -162,7 +164,9 @@ impl Solver {
             if self.ws.added.resp[d].is_empty() {
                 continue;
             }
-            let loads = self.response_loads(parts, centres, d);
+            let (mut partial, mut loads) =
+                (std::mem::take(&mut self.ws.resp_partial), std::mem::take(&mut self.ws.resp_loads));
+            self.response_loads(parts, centres, d, &mut partial, &mut loads);
             for (c, l) in loads.iter().enumerate() {
                 k[(3 * c) * n3 + d] = l[0];
                 k[(3 * c + 1) * n3 + d] = l[1];
@@ -170,6 +174,7 @@ impl Solver {
                     k[(3 * c + 2) * n3 + d] = l[2];
                 }
             }
+            (self.ws.resp_partial, self.ws.resp_loads) = (partial, loads);
         }
         self.ws.added.k = k;
         Ok(())
@@ -178,7 +183,14 @@ impl Solver {
     /// The pressure load (F_x, F_y, T about the centre) on every body of the response R_d:
     /// the part of [`Solver::body_loads`]'s F_k = Σ V_i V_w (P_i + P_w) ∇_i W_iw that is linear
     /// in a_d, P_i → R_d,i and P_w → R_d,i + ρ e_d(w)·r_iw on the accelerated body's walls.
-    fn response_loads(&self, parts: &Particles, centres: &[[f64; 2]], d: usize) -> Vec<[f64; 3]> {
+    fn response_loads(
+        &self,
+        parts: &Particles,
+        centres: &[[f64; 2]],
+        d: usize,
+        partial: &mut Vec<[f64; 3]>,
+        out: &mut Vec<[f64; 3]>,
+    ) {
         let nb = centres.len();
         let (b, dof) = (d / 3, d % 3);
         let nf = parts.nf;
@@ -191,51 +203,51 @@ impl Solver {
         let (pos, owner) = (&parts.pos, &parts.wall_owner);
         // Fixed-size chunks summed in order keep the result independent of scheduling.
         const CHUNK: usize = 1024;
-        let parts_sum = (0..nf.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|ch| {
-                let mut acc = vec![[0.0; 3]; nb];
-                let lo = ch * CHUNK;
-                for (i, &ri) in resp.iter().enumerate().take((lo + CHUNK).min(nf)).skip(lo) {
-                    if !touches[i] {
+        out.clear();
+        out.resize(nb, [0.0; 3]);
+        if nb == 0 {
+            return;
+        }
+        partial.clear();
+        partial.resize(nf.div_ceil(CHUNK) * nb, [0.0; 3]);
+        partial.par_chunks_mut(nb).enumerate().for_each(|(ch, acc)| {
+            let lo = ch * CHUNK;
+            for (i, &ri) in resp.iter().enumerate().take((lo + CHUNK).min(nf)).skip(lo) {
+                if !touches[i] {
+                    continue;
+                }
+                let carry = self.supported_row(i);
+                for q in nl.of(i) {
+                    let j = q.j as usize;
+                    if j < nf {
                         continue;
                     }
-                    let carry = self.supported_row(i);
-                    for q in nl.of(i) {
-                        let j = q.j as usize;
-                        if j < nf {
-                            continue;
-                        }
-                        let Owner::Body(kc) = owner[j - nf] else { continue };
-                        let kc = kc as usize;
-                        let own = if kc == b && carry {
-                            let e = unit_acc(dof, pos[j], centres[b]);
-                            rho0 * (e[0] * q.rx + e[1] * q.ry)
-                        } else {
-                            0.0
-                        };
-                        let s = v * v * (2.0 * ri + own) * inv_m0;
-                        let g0 = q.grad();
-                        let f = [s * g0[0], s * g0[1]];
-                        let r = [pos[j][0] - centres[kc][0], pos[j][1] - centres[kc][1]];
-                        let l = &mut acc[kc];
-                        l[0] += f[0];
-                        l[1] += f[1];
-                        l[2] += r[0] * f[1] - r[1] * f[0];
-                    }
+                    let Owner::Body(kc) = owner[j - nf] else { continue };
+                    let kc = kc as usize;
+                    let own = if kc == b && carry {
+                        let e = unit_acc(dof, pos[j], centres[b]);
+                        rho0 * (e[0] * q.rx + e[1] * q.ry)
+                    } else {
+                        0.0
+                    };
+                    let s = v * v * (2.0 * ri + own) * inv_m0;
+                    let g0 = q.grad();
+                    let f = [s * g0[0], s * g0[1]];
+                    let r = [pos[j][0] - centres[kc][0], pos[j][1] - centres[kc][1]];
+                    let l = &mut acc[kc];
+                    l[0] += f[0];
+                    l[1] += f[1];
+                    l[2] += r[0] * f[1] - r[1] * f[0];
                 }
-                acc
-            })
-            .collect::<Vec<_>>();
-        let mut out = vec![[0.0; 3]; nb];
-        for p in parts_sum {
+            }
+        });
+        for p in partial.chunks(nb) {
             for (o, l) in out.iter_mut().zip(p) {
                 o[0] += l[0];
                 o[1] += l[1];
                 o[2] += l[2];
             }
         }
-        out
     }
 
     /// Brings the pressure and the walls' accelerations from a_prev to the solved a:
@@ -246,7 +258,10 @@ impl Solver {
         let am = &self.ws.added;
         let nb = am.a_new.len();
         let n3 = 3 * nb;
-        let da: Vec<f64> = (0..n3).map(|d| am.a_new[d / 3][d % 3] - am.a_prev[d / 3][d % 3]).collect();
+        let mut da = std::mem::take(&mut self.ws.added.da);
+        let am = &self.ws.added;
+        da.clear();
+        da.extend((0..n3).map(|d| am.a_new[d / 3][d % 3] - am.a_prev[d / 3][d % 3]));
         let flag = &parts.flag;
         let resp = &am.resp;
         parts.p[..nf].par_iter_mut().enumerate().for_each(|(i, p)| {
@@ -277,5 +292,6 @@ impl Solver {
             l.pressure[1] += row(3 * c + 1);
             l.torque += row(3 * c + 2);
         }
+        self.ws.added.da = da;
     }
 }

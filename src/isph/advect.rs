@@ -1,6 +1,6 @@
 //! Advection, particle shifting, periodic wrapping and keeping particles out of solids.
 
-use super::Solver;
+use super::{Coupling, Solver};
 use crate::particles::{Particles, SurfaceFlag};
 use crate::scene::geometry::{dist_segment, SolidGeometry};
 use rayon::prelude::*;
@@ -80,49 +80,67 @@ impl Solver {
     /// dx/4 outside it, and its velocity into the solid (relative to the solid) is removed.
     /// The test uses the solids' own convex parts, so it is exact at corners, where the
     /// boundary particles' normals are ambiguous. Returns the number of particles moved.
-    pub(crate) fn keep_out_of_solids(
-        &mut self,
+    pub(crate) fn keep_out_of_solids(&mut self, parts: &mut Particles, bodies: &dyn Coupling) -> usize {
+        let nf = parts.nf;
+        let mut moved = std::mem::take(&mut self.ws.moved);
+        moved.clear();
+        moved.resize(nf, false);
+        let mut boxes = std::mem::take(&mut self.ws.part_boxes);
+        // One pass per solid, in the solids' order: each particle meets them in the same order
+        // as in a loop over the solids per particle, so the result is the same.
+        for g in &self.cfg.solids {
+            g.part_boxes_into(&mut boxes);
+            self.keep_out_of(parts, g, &boxes, [0.0, 0.0], &mut moved);
+        }
+        for k in 0..bodies.bodies() {
+            let g = bodies.geometry(k);
+            g.part_boxes_into(&mut boxes);
+            self.keep_out_of(parts, g, &boxes, bodies.velocity(k), &mut moved);
+        }
+        self.ws.part_boxes = boxes;
+        let n = moved.par_iter().filter(|&&m| m).count();
+        self.ws.moved = moved;
+        n
+    }
+
+    /// One solid of [`Solver::keep_out_of_solids`], moving with velocity `vw`; marks in `moved`
+    /// the particles it put back.
+    fn keep_out_of(
+        &self,
         parts: &mut Particles,
-        solids: &[&SolidGeometry],
-        vel_of: &[[f64; 2]],
-    ) -> usize {
+        g: &SolidGeometry,
+        boxes: &[([f64; 2], [f64; 2])],
+        vw: [f64; 2],
+        moved: &mut [bool],
+    ) {
         let nf = parts.nf;
         let (trigger, gap) = (0.1 * self.cfg.dx, 0.25 * self.cfg.dx);
         let (pos, vel) = (&mut parts.pos[..nf], &mut parts.vel[..nf]);
-        let boxes: Vec<Vec<([f64; 2], [f64; 2])>> = solids.iter().map(|g| g.part_boxes()).collect();
-        pos.par_iter_mut()
-            .zip(vel.par_iter_mut())
-            .map(|(x, u)| {
-                let mut moved = 0;
-                for (k, g) in solids.iter().enumerate() {
-                    if !g.contains_in(&boxes[k], *x, -trigger) {
-                        continue;
-                    }
-                    let mut best: Option<(f64, usize)> = None;
-                    for (e, edge) in g.edges.iter().enumerate() {
-                        let d = dist_segment(edge.a, edge.b, *x);
-                        if best.is_none_or(|b| d < b.0) {
-                            best = Some((d, e));
-                        }
-                    }
-                    let Some((_, e)) = best else { continue };
-                    let edge = g.edges[e];
-                    let n = edge.n;
-                    let s = (x[0] - edge.a[0]) * n[0] + (x[1] - edge.a[1]) * n[1];
-                    if s < gap {
-                        x[0] += (gap - s) * n[0];
-                        x[1] += (gap - s) * n[1];
-                        let vw = vel_of[k];
-                        let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
-                        if un < 0.0 {
-                            u[0] -= un * n[0];
-                            u[1] -= un * n[1];
-                        }
-                        moved = 1;
-                    }
+        pos.par_iter_mut().zip(vel.par_iter_mut()).zip(moved.par_iter_mut()).for_each(|((x, u), moved)| {
+            if !g.contains_in(boxes, *x, -trigger) {
+                return;
+            }
+            let mut best: Option<(f64, usize)> = None;
+            for (e, edge) in g.edges.iter().enumerate() {
+                let d = dist_segment(edge.a, edge.b, *x);
+                if best.is_none_or(|b| d < b.0) {
+                    best = Some((d, e));
                 }
-                moved
-            })
-            .sum()
+            }
+            let Some((_, e)) = best else { return };
+            let edge = g.edges[e];
+            let n = edge.n;
+            let s = (x[0] - edge.a[0]) * n[0] + (x[1] - edge.a[1]) * n[1];
+            if s < gap {
+                x[0] += (gap - s) * n[0];
+                x[1] += (gap - s) * n[1];
+                let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
+                if un < 0.0 {
+                    u[0] -= un * n[0];
+                    u[1] -= un * n[1];
+                }
+                *moved = true;
+            }
+        });
     }
 }

@@ -382,6 +382,7 @@ impl Solver {
         let no_slip = self.cfg.modified.no_slip;
         let inv_m0 = self.gradient_scale();
         let off = self.wall_offset();
+        let mut partial = std::mem::take(&mut self.ws.load_partial);
         let this = &*self;
         let nl = &this.nl;
         let mu = &this.ws.mu;
@@ -390,57 +391,54 @@ impl Solver {
         let (owner, normal, depth, wacc) = (&parts.wall_owner, &parts.wall_normal, &parts.wall_depth, &parts.wall_acc);
         // Fixed-size chunks summed in order keep the result independent of scheduling.
         const CHUNK: usize = 1024;
-        let loads = (0..nf.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let mut acc = vec![BodyLoad::default(); nb];
-                for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
-                    // Only particles with a body's boundary particles in their support add to it.
-                    if !touches[i] {
+        partial.clear();
+        partial.resize(nf.div_ceil(CHUNK) * nb, BodyLoad::default());
+        partial.par_chunks_mut(nb).enumerate().for_each(|(c, acc)| {
+            for i in c * CHUNK..((c + 1) * CHUNK).min(nf) {
+                // Only particles with a body's boundary particles in their support add to it.
+                if !touches[i] {
+                    continue;
+                }
+                let carry = this.supported_row(i);
+                for q in nl.of(i) {
+                    let j = q.j as usize;
+                    if j < nf {
                         continue;
                     }
-                    let carry = this.supported_row(i);
-                    for q in nl.of(i) {
-                        let j = q.j as usize;
-                        if j < nf {
-                            continue;
-                        }
-                        let w = j - nf;
-                        let Owner::Body(k) = owner[w] else { continue };
-                        let k = k as usize;
-                        let a = off.at(wacc[w], carry);
-                        let pw = p[i] - rho0 * (a[0] * q.rx + a[1] * q.ry);
-                        let g0 = q.grad();
-                        // The symmetric gradient's scale, so that the load is equal and opposite
-                        // to what the fluid feels from the body's particles.
-                        let gw = [inv_m0 * g0[0], inv_m0 * g0[1]];
-                        let fp = [v * v * (p[i] + pw) * gw[0], v * v * (p[i] + pw) * gw[1]];
-                        let beta = if no_slip {
-                            let n = normal[w];
-                            let di = (q.rx * n[0] + q.ry * n[1] - depth[w]).max(0.25 * dx);
-                            (1.0 + depth[w] / di).min(BETA_MAX)
-                        } else {
-                            1.0
-                        };
-                        let f = q.r2() * q.fg / (q.r2() + eta2);
-                        let c = v * 2.0 * mu[i] / rho0 * f * beta;
-                        // Acceleration of i is c (u_i − v_w); the body feels −m_i times it.
-                        let m = v * rho0;
-                        let fv = [-m * c * (vel[i][0] - vel[j][0]), -m * c * (vel[i][1] - vel[j][1])];
-                        let r = [pos[j][0] - centres[k][0], pos[j][1] - centres[k][1]];
-                        let l = &mut acc[k];
-                        l.pressure[0] += fp[0];
-                        l.pressure[1] += fp[1];
-                        l.viscous[0] += fv[0];
-                        l.viscous[1] += fv[1];
-                        l.torque += r[0] * (fp[1] + fv[1]) - r[1] * (fp[0] + fv[0]);
-                    }
+                    let w = j - nf;
+                    let Owner::Body(k) = owner[w] else { continue };
+                    let k = k as usize;
+                    let a = off.at(wacc[w], carry);
+                    let pw = p[i] - rho0 * (a[0] * q.rx + a[1] * q.ry);
+                    let g0 = q.grad();
+                    // The symmetric gradient's scale, so that the load is equal and opposite
+                    // to what the fluid feels from the body's particles.
+                    let gw = [inv_m0 * g0[0], inv_m0 * g0[1]];
+                    let fp = [v * v * (p[i] + pw) * gw[0], v * v * (p[i] + pw) * gw[1]];
+                    let beta = if no_slip {
+                        let n = normal[w];
+                        let di = (q.rx * n[0] + q.ry * n[1] - depth[w]).max(0.25 * dx);
+                        (1.0 + depth[w] / di).min(BETA_MAX)
+                    } else {
+                        1.0
+                    };
+                    let f = q.r2() * q.fg / (q.r2() + eta2);
+                    let c = v * 2.0 * mu[i] / rho0 * f * beta;
+                    // Acceleration of i is c (u_i − v_w); the body feels −m_i times it.
+                    let m = v * rho0;
+                    let fv = [-m * c * (vel[i][0] - vel[j][0]), -m * c * (vel[i][1] - vel[j][1])];
+                    let r = [pos[j][0] - centres[k][0], pos[j][1] - centres[k][1]];
+                    let l = &mut acc[k];
+                    l.pressure[0] += fp[0];
+                    l.pressure[1] += fp[1];
+                    l.viscous[0] += fv[0];
+                    l.viscous[1] += fv[1];
+                    l.torque += r[0] * (fp[1] + fv[1]) - r[1] * (fp[0] + fv[0]);
                 }
-                acc
-            })
-            .collect::<Vec<_>>();
+            }
+        });
         let out = &mut self.ws.loads;
-        for part in loads {
+        for part in partial.chunks(nb) {
             for (o, l) in out.iter_mut().zip(part) {
                 o.pressure[0] += l.pressure[0];
                 o.pressure[1] += l.pressure[1];
@@ -449,6 +447,7 @@ impl Solver {
                 o.torque += l.torque;
             }
         }
+        self.ws.load_partial = partial;
     }
 }
 

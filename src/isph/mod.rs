@@ -284,6 +284,17 @@ pub(crate) struct Workspace {
     pub loads: Vec<BodyLoad>,
     /// The implicit coupling's response fields and matrix.
     pub added: added_mass::AddedMass,
+    /// Per body, its centre of mass before the bodies' step.
+    pub(crate) centres: Vec<[f64; 2]>,
+    /// Per fluid particle: whether `keep_out_of_solids` put it back this step.
+    pub(crate) moved: Vec<bool>,
+    /// One solid's part boxes (`SolidGeometry::part_boxes_into`).
+    pub(crate) part_boxes: Vec<([f64; 2], [f64; 2])>,
+    /// Per fixed-size chunk of the fluid, its partial body loads (`body_loads`) and
+    /// response loads (`response_loads`), summed in chunk order.
+    pub(crate) load_partial: Vec<BodyLoad>,
+    pub(crate) resp_partial: Vec<[f64; 3]>,
+    pub(crate) resp_loads: Vec<[f64; 3]>,
     /// Per body, (V, ω) before the bodies' step, for the work the fluid does on them.
     pub twist0: Vec<([f64; 2], f64)>,
     /// uⁿ⁺¹ before the implicit viscous step, for the energy ledger.

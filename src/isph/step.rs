@@ -138,16 +138,7 @@ impl Solver {
             let nf = parts.nf;
             e_before = self.ws.sums.energy(m, g, &parts.vel[..nf], &parts.pos[..nf]);
             // Put stray particles back before the search, so their pairs are exact.
-            let solids = std::mem::take(&mut self.cfg.solids);
-            let mut geoms: Vec<&crate::scene::geometry::SolidGeometry> = solids.iter().collect();
-            let mut vels = vec![[0.0, 0.0]; solids.len()];
-            for k in 0..bodies.bodies() {
-                geoms.push(bodies.geometry(k));
-                vels.push(bodies.velocity(k));
-            }
-            rep.reprojected = self.keep_out_of_solids(parts, &geoms, &vels);
-            drop(geoms);
-            self.cfg.solids = solids;
+            rep.reprojected = self.keep_out_of_solids(parts, &*bodies);
             self.build_neighbours(parts);
             let nf = parts.nf;
             self.ws.pos0.copy_from_slice(&parts.pos[..nf]);
@@ -167,7 +158,9 @@ impl Solver {
         let mut ledger = energy::EnergyStep::default();
         let e_start = self.ws.sums.energy(m, g, &self.ws.vel0, &self.ws.pos0);
         ledger.w.reproject = (e_start[0] + e_start[1]) - (e_before[0] + e_before[1]);
-        let centres: Vec<[f64; 2]> = (0..bodies.bodies()).map(|k| bodies.centre(k)).collect();
+        let mut centres = std::mem::take(&mut self.ws.centres);
+        centres.clear();
+        centres.extend((0..bodies.bodies()).map(|k| bodies.centre(k)));
         self.ws.twist0.clear();
         self.ws.twist0.extend((0..bodies.bodies()).map(|k| (bodies.velocity(k), bodies.angular_velocity(k))));
         let implicit = self.implicit_coupling() && bodies.bodies() > 0;
@@ -201,6 +194,7 @@ impl Solver {
             })
             .map_err(|what| StepError::Bodies { t, what })?;
         }
+        self.ws.centres = centres;
         let shifting = self.cfg.scheme == Scheme::Modified;
         timed(&mut times.advect, || self.advect(parts, dt, shifting));
         self.book_positions_and_bodies(parts, bodies, dt, e_start, &mut ledger);

@@ -162,17 +162,22 @@ impl SolidGeometry {
 
     /// Bounding box (lower, upper corner) of each convex part, for `contains_in`.
     pub fn part_boxes(&self) -> Vec<([f64; 2], [f64; 2])> {
-        self.parts
-            .iter()
-            .map(|part| {
-                let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-                for p in part {
-                    lo = [lo[0].min(p[0]), lo[1].min(p[1])];
-                    hi = [hi[0].max(p[0]), hi[1].max(p[1])];
-                }
-                (lo, hi)
-            })
-            .collect()
+        let mut out = Vec::new();
+        self.part_boxes_into(&mut out);
+        out
+    }
+
+    /// `part_boxes` into a buffer the caller keeps (no allocation once it is large enough).
+    pub fn part_boxes_into(&self, out: &mut Vec<([f64; 2], [f64; 2])>) {
+        out.clear();
+        out.extend(self.parts.iter().map(|part| {
+            let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+            for p in part {
+                lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+            }
+            (lo, hi)
+        }));
     }
 
     /// `contains` with the parts' bounding boxes (`part_boxes`) computed once by the caller:
