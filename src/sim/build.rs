@@ -15,7 +15,7 @@ use std::f64::consts::PI;
 
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
-    #[error("{0}")]
+    #[error(transparent)]
     Bodies(#[from] crate::bodies::BodyError),
     #[error("{path}: {msg}")]
     Table { path: String, msg: String },
@@ -70,8 +70,19 @@ pub fn wall_layers(s: &Scene) -> usize {
 }
 
 fn read_table(path: &std::path::Path) -> Result<(Vec<f64>, Vec<f64>), BuildError> {
-    let terr = |msg: String| BuildError::Table { path: path.display().to_string(), msg };
+    let terr = |msg: String| BuildError::Table {
+        path: path.display().to_string(),
+        msg: format!("`block.motion.file`: {msg}"),
+    };
     let series_t = crate::compare::read_series(path, Some("t"), "s").map_err(|e| terr(e.to_string()))?;
+    // Named here, with the file and the row, rather than only by the slide law's own check.
+    if let Some(k) = series_t.t.windows(2).position(|w| !(w[1] > w[0])) {
+        let (a, b) = (series_t.t[k], series_t.t[k + 1]);
+        return Err(terr(format!(
+            "column `t`: times must increase strictly, but data row {} has t = {b} after t = {a}",
+            k + 2
+        )));
+    }
     Ok((series_t.t, series_t.v))
 }
 
