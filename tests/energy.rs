@@ -461,7 +461,9 @@ fn compatible_divergence_relaxed_holds_the_block_and_4m_gauge_at_a_quarter_step(
 /// gap stays visible: `cargo test --release --test energy -- --ignored`. Shifting carries the
 /// gap (with `modified.shifting=0` the trough moves +0.9 %, but the water leaks into the block);
 /// the divergence relaxation's weight and the λ tolerance do not (VALIDATION.md, "What moves
-/// the trough with the step").
+/// the trough with the step"). At an eighth of the step the trough is −8.26 cm: it does not
+/// converge in dt at this dx, and replaying the block's own trajectory shows the coupling does
+/// not carry the drift ("The eighth step, and the block's motion replayed").
 #[test]
 #[ignore]
 fn defaults_hold_the_block_and_4m_gauge_at_a_quarter_step() {
