@@ -76,7 +76,7 @@ fn read_table(path: &std::path::Path) -> Result<(Vec<f64>, Vec<f64>), BuildError
     };
     let series_t = crate::compare::read_series(path, Some("t"), "s").map_err(|e| terr(e.to_string()))?;
     // Named here, with the file and the row, rather than only by the slide law's own check.
-    if let Some(k) = series_t.t.windows(2).position(|w| !(w[1] > w[0])) {
+    if let Some(k) = series_t.t.windows(2).position(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater)) {
         let (a, b) = (series_t.t[k], series_t.t[k + 1]);
         return Err(terr(format!(
             "column `t`: times must increase strictly, but data row {} has t = {b} after t = {a}",
