@@ -1,6 +1,6 @@
 //! The PPE source, the pressure correction and the fluid forces on bodies.
 
-use super::predict::BETA_MAX;
+use super::viscous::wall_beta;
 use super::{BodyLoad, Solver};
 use crate::particles::{Owner, Particles, SurfaceFlag};
 use rayon::prelude::*;
@@ -415,13 +415,7 @@ impl Solver {
                     // to what the fluid feels from the body's particles.
                     let gw = [inv_m0 * g0[0], inv_m0 * g0[1]];
                     let fp = [v * v * (p[i] + pw) * gw[0], v * v * (p[i] + pw) * gw[1]];
-                    let beta = if no_slip {
-                        let n = normal[w];
-                        let di = (q.rx * n[0] + q.ry * n[1] - depth[w]).max(0.25 * dx);
-                        (1.0 + depth[w] / di).min(BETA_MAX)
-                    } else {
-                        1.0
-                    };
+                    let beta = wall_beta(q.rx, q.ry, normal[w], depth[w], dx, no_slip);
                     let f = q.r2() * q.fg / (q.r2() + eta2);
                     let c = v * 2.0 * mu[i] / rho0 * f * beta;
                     // Acceleration of i is c (u_i − v_w); the body feels −m_i times it.

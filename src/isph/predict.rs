@@ -1,6 +1,6 @@
 //! Prediction: the viscous (and, in the paper's scheme, gravity) update u* = uⁿ + dt·a_visc.
 
-use super::viscous::pair_sum;
+use super::viscous::{pair_sum, wall_beta};
 use super::Solver;
 use crate::particles::Particles;
 use rayon::prelude::*;
@@ -16,8 +16,9 @@ impl Solver {
     /// paper's scheme and zero in the modified one. For non-Newtonian laws μ_i + μ_j becomes
     /// 2μ_ij, μ_ij the pair mean of `fluid.pair_mean` (harmonic by default; `isph::viscous`).
     ///
-    /// At walls u_ij = β (u_i − v_w) with β = min(1.5, 1 + d_w/d_i), d the distances to the
-    /// wall surface (Morris et al. 1997, §4): the no-slip image velocity of a fluid particle.
+    /// At walls u_ij = β (u_i − v_w) with β = min(β_max, 1 + d_w/d_i), d the distances to the
+    /// wall surface (Morris et al. 1997, §4; [`BETA_MAX`], `viscous::wall_beta`): the no-slip
+    /// image velocity of a fluid particle.
     pub(crate) fn predict(&mut self, parts: &Particles, dt: f64, body: [f64; 2]) {
         let nf = parts.nf;
         let v = parts.volume();
@@ -43,13 +44,7 @@ impl Solver {
                     ([ui[0] - vel[j][0], ui[1] - vel[j][1]], mu[j])
                 } else {
                     let w = j - nf;
-                    let beta = if no_slip {
-                        let n = normal[w];
-                        let di = (p.rx * n[0] + p.ry * n[1] - depth[w]).max(0.25 * dx);
-                        (1.0 + depth[w] / di).min(BETA_MAX)
-                    } else {
-                        1.0
-                    };
+                    let beta = wall_beta(p.rx, p.ry, normal[w], depth[w], dx, no_slip);
                     ([beta * (ui[0] - vel[j][0]), beta * (ui[1] - vel[j][1])], mu[i])
                 };
                 let c = v * pair_sum(mu[i], muj, harmonic) / rho * f;
