@@ -371,15 +371,20 @@ fn defaults_keep_the_prescribed_blocks_4m_gauge_at_a_quarter_step() {
 /// The prescribed Heinrich block (`motion: LnCosh`) with `set`, dx 0.036, 3 s: the 4 m gauge's
 /// first crest and trough at a quarter of the step within 3 % of the default step's.
 fn prescribed_block_4m_gauge_holds(set: &[&str], label: &str) {
+    prescribed_block_4m_gauge_holds_at(set, label, 0.036)
+}
+
+/// [`prescribed_block_4m_gauge_holds`] at particle spacing `dx`.
+fn prescribed_block_4m_gauge_holds_at(set: &[&str], label: &str, dx: f64) {
     let motion = "block.motion=LnCosh(a0: 4.0, u_t: 0.8, stop: 0.651)";
     let mut res = vec![];
     for (tag, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
         let all: Vec<&str> = set.iter().copied().chain([motion]).chain(extra.iter().copied()).collect();
-        let loaded = scene("heinrich_submarine.ron", &all, Some(0.036), Some(3.0));
+        let loaded = scene("heinrich_submarine.ron", &all, Some(dx), Some(3.0));
         let out = run_ok(&loaded, &format!("energy_{label}_heinrich_{tag}"));
         let (c, tr) = gauge_4m_crest_and_trough(&out);
         eprintln!(
-            "Heinrich LnCosh dx 0.036, {set:?}, {tag} step: 4 m crest {:+.2} cm, trough {:+.2} cm",
+            "Heinrich LnCosh dx {dx}, {set:?}, {tag} step: 4 m crest {:+.2} cm, trough {:+.2} cm",
             100.0 * c,
             100.0 * tr
         );
@@ -416,10 +421,15 @@ fn relaxed_and_mirrored_block_and_4m_gauge_hold_at_a_quarter_step() {
 /// it: the block's peak speed and stop time (speed below 0.02 m/s after 0.3 s) and the 4 m
 /// gauge's first crest and trough within 3 % of each other (issue #12's bound).
 fn block_and_4m_gauge_hold_at_a_quarter_step(set: &[&str], tag: &str) {
+    block_and_4m_gauge_hold_at_a_quarter_step_at(set, tag, 0.036)
+}
+
+/// [`block_and_4m_gauge_hold_at_a_quarter_step`] at particle spacing `dx`.
+fn block_and_4m_gauge_hold_at_a_quarter_step_at(set: &[&str], tag: &str, dx: f64) {
     let mut res = vec![];
     for (step, extra) in [("default", &[][..]), ("quarter", &["time.cfl=0.0875", "time.dt_max=1e-3"][..])] {
         let all: Vec<&str> = set.iter().chain(extra).copied().collect();
-        let loaded = scene("heinrich_submarine.ron", &all, Some(0.036), Some(3.0));
+        let loaded = scene("heinrich_submarine.ron", &all, Some(dx), Some(3.0));
         let out = run_ok(&loaded, &format!("energy_{tag}_heinrich_{step}"));
         let p = out.join("bodies.csv");
         let (t, vx, vy) = (times(&p), column(&p, "vx"), column(&p, "vy"));
@@ -428,7 +438,7 @@ fn block_and_4m_gauge_hold_at_a_quarter_step(set: &[&str], tag: &str) {
         let stop = t.iter().zip(&speed).find(|(t, v)| **t > 0.3 && **v < 0.02).map(|(t, _)| *t).unwrap_or(f64::NAN);
         let (c, tr) = gauge_4m_crest_and_trough(&out);
         eprintln!(
-            "Heinrich dx 0.036, {set:?}, {step} step: peak {peak:.3} m/s, stops at {stop:.3} s, 4 m crest {:+.2} cm, trough {:+.2} cm",
+            "Heinrich dx {dx}, {set:?}, {step} step: peak {peak:.3} m/s, stops at {stop:.3} s, 4 m crest {:+.2} cm, trough {:+.2} cm",
             100.0 * c,
             100.0 * tr
         );
@@ -468,6 +478,31 @@ fn compatible_divergence_relaxed_holds_the_block_and_4m_gauge_at_a_quarter_step(
 #[ignore]
 fn defaults_hold_the_block_and_4m_gauge_at_a_quarter_step() {
     block_and_4m_gauge_hold_at_a_quarter_step(&[], "defaults");
+}
+
+/// The same bound at the scene's own dx, 0.018 (54 414 fluid particles), where it holds:
+/// peak 0.813 / 0.828 m/s (+1.8 %), stop 0.992 / 0.990 s, crest +3.65 / +3.71 cm (+1.6 %),
+/// trough −8.23 / −8.13 cm (−1.2 %), one run each. At dx 0.036 the test above's gap is
+/// systematic but the trough is sensitive: five runs with the block's mass changed by up to
+/// 2e-6 of itself give troughs −8.89 to −9.02 cm at the default step and −8.36 to −8.68 at the
+/// quarter step (means −8.93 and −8.58, −3.9 %), and it does not converge as the step shrinks
+/// (VALIDATION.md, "The eighth step, and the block's motion replayed"). Ignored for its length
+/// (about 8 minutes on 2 cores): `cargo test --release --test energy -- --ignored
+/// at_the_scenes_dx`.
+#[test]
+#[ignore]
+fn defaults_hold_the_block_and_4m_gauge_at_a_quarter_step_at_the_scenes_dx() {
+    block_and_4m_gauge_hold_at_a_quarter_step_at(&[], "defaults_dx018", 0.018);
+}
+
+/// The prescribed block's bound at the scene's own dx, 0.018. It FAILS: crest +3.73 / +3.61 cm
+/// (−3.2 %) and trough −8.39 / −8.05 cm (−4.1 %) at the default and the quarter step, where
+/// dx 0.036 holds it (+2.5 %, −1.8 %). Kept, ignored (for its length, and so the gap stays
+/// visible): `cargo test --release --test energy -- --ignored at_the_scenes_dx`.
+#[test]
+#[ignore]
+fn defaults_keep_the_prescribed_blocks_4m_gauge_at_a_quarter_step_at_the_scenes_dx() {
+    prescribed_block_4m_gauge_holds_at(&[], "defaults_dx018", 0.018);
 }
 
 /// And Taylor–Green (density term off) within 5 % at the default and the half step, the two
