@@ -5,7 +5,9 @@ s is the block's displacement from its first row along the slide direction (defa
 scene's 45° direction (1, -1)/sqrt(2)); rows with a repeated time are dropped, since the
 table's times must increase strictly. Replaying a dynamic run's own trajectory as a prescribed
 motion separates the fluid's time-step error from the block's (VALIDATION.md, "What moves the
-trough with the step").
+trough with the step"). The table is read as a monotone cubic by default, so a stop that the
+dynamic run made within one step is spread over the rows around it (bodies.csv's interval);
+`interpolation: Linear` keeps it at a row, but its velocity then jumps at every row.
 
     python3 scripts/bodies_to_motion.py RUN/bodies.csv motion.csv [--body block] [--dir 0.7071 -0.7071]
 """

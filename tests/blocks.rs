@@ -75,6 +75,58 @@ fn prescribed_slide_is_followed_and_loaded() {
     assert!(fp.iter().skip(2).any(|f| f.abs() > 1.0), "no fluid load reported");
 }
 
+/// A slide table read as a monotone cubic replays a smooth law: the same LnCosh slide given as
+/// rows 0.02 s apart moves the block and loads it as the law itself does. Read as straight
+/// lines the table's velocity jumps at every row, and the fluid answers each jump.
+#[test]
+fn a_slide_table_replays_a_smooth_law_and_its_loads() {
+    let law = "LnCosh(a0: 2.0, u_t: 1.0, stop: 0.6)";
+    let (s0, t0) = (1.0 / 2.0, 1.0 / 2.0);
+    let dir = root().join("target").join("test-scenes");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut rows = String::from("# LnCosh(a0 2, u_t 1) sampled every 0.02 s (tests/blocks.rs)\nt,s\n");
+    for k in 0..=40 {
+        let t = 0.02 * k as f64;
+        rows += &format!("{t},{:.15e}\n", s0 * (t / t0).cosh().ln());
+    }
+    std::fs::write(dir.join("lncosh_rows.csv"), rows).unwrap();
+    let text = std::fs::read_to_string(root().join("scenes/heinrich_submarine.ron")).unwrap();
+    let run = |motion: &str, name: &str| {
+        let t = text.replace("lock_rotation: true,", &format!("lock_rotation: true,\n        motion: {motion},"));
+        let mut loaded = scene_text(name, &t);
+        loaded.scene =
+            slidewave::scene::load::apply_overrides(&loaded.scene, &["dx=0.06".into(), "end_time=0.4".into()]).unwrap();
+        let out = run_ok(&loaded, name);
+        let p = out.join("bodies.csv");
+        let speed: Vec<f64> = column(&p, "vx").iter().zip(column(&p, "vy")).map(|(a, b)| a.hypot(b)).collect();
+        let load: Vec<f64> = column(&p, "fp_x").iter().zip(column(&p, "fp_y")).map(|(a, b)| a.hypot(b)).collect();
+        (times(&p), speed, load)
+    };
+    let (t, v_law, f_law) = run(law, "table_law");
+    let (t_c, v_c, f_c) = run("Table(file: \"lncosh_rows.csv\")", "table_cubic");
+    let (t_l, v_l, f_l) = run("Table(file: \"lncosh_rows.csv\", interpolation: Linear)", "table_linear");
+    assert!(t == t_c && t == t_l, "the runs sample different times");
+    let worst = |a: &[f64], b: &[f64]| a.iter().zip(b).skip(1).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let peak = f_law.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+    let (dv_c, dv_l) = (worst(&v_c, &v_law), worst(&v_l, &v_law));
+    let (df_c, df_l) = (worst(&f_c, &f_law) / peak, worst(&f_l, &f_law) / peak);
+    eprintln!(
+        "table against the law: speed {dv_c:.2e} (cubic) / {dv_l:.2e} m/s (linear); pressure load {:.2} / {:.2} % of its peak {peak:.0} N/m",
+        100.0 * df_c,
+        100.0 * df_l
+    );
+    for (ti, v) in t.iter().zip(&v_law) {
+        let exact = (1.0 / t0 * s0) * (ti / t0).tanh();
+        assert!((v - exact).abs() < 1e-9, "the law's own speed at {ti}: {v} vs {exact}");
+    }
+    // The cubic's error is third order in the rows' spacing: 2e-4 m/s against 0.66 m/s.
+    assert!(dv_c < 1e-3, "cubic table speed off the law by {dv_c}");
+    assert!(df_c < 0.02, "cubic table's pressure load off the law's by {:.2} % of its peak", 100.0 * df_c);
+    // The control: this comparison sees the linear table's jumps (32 % of the peak load when
+    // this test was written), so the cubic's agreement is not the comparison's blindness.
+    assert!(df_l > 5.0 * df_c && dv_l > 10.0 * dv_c, "linear {df_l} / {dv_l} against cubic {df_c} / {dv_c}");
+}
+
 /// Coarse Heinrich runs: the block reaches the stopper along the 45° slope and a wave of more
 /// than 5 mm reaches the 4 m gauge.
 #[test]

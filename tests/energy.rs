@@ -497,8 +497,11 @@ fn defaults_hold_the_block_and_4m_gauge_at_a_quarter_step_at_the_scenes_dx() {
 
 /// The prescribed block's bound at the scene's own dx, 0.018. It FAILS: crest +3.73 / +3.61 cm
 /// (−3.2 %) and trough −8.39 / −8.05 cm (−4.1 %) at the default and the quarter step, where
-/// dx 0.036 holds it (+2.5 %, −1.8 %). Kept, ignored (for its length, and so the gap stays
-/// visible): `cargo test --release --test energy -- --ignored at_the_scenes_dx`.
+/// dx 0.036 holds it (+2.5 %, −1.8 %). The law's sharp stop does not carry it: the same law
+/// with its stop spread over 0.02 s, given as a table read as a cubic, moves the trough
+/// −4.1 % too (VALIDATION.md, "A slide table read as a monotone cubic"). Kept, ignored (for
+/// its length, and so the gap stays visible): `cargo test --release --test energy --
+/// --ignored at_the_scenes_dx`.
 #[test]
 #[ignore]
 fn defaults_keep_the_prescribed_blocks_4m_gauge_at_a_quarter_step_at_the_scenes_dx() {

@@ -72,11 +72,58 @@ pub enum SlideLaw {
     /// ṡ = u_t·tanh(t/t0), s̈ = a0 / cosh²(t/t0).
     LnCosh { a0: f64, u_t: f64, stop: f64 },
     /// Piecewise-linear table of (t, s), velocity from the table's slope; constant after the last
-    /// row (and before the first).
+    /// row (and before the first). Its velocity jumps at every row, so the body's acceleration
+    /// (the walls' Neumann condition) is a train of spikes whose height grows as 1/dt.
     Table { t: Vec<f64>, s: Vec<f64> },
+    /// Cubic Hermite table: s(t) through the rows with slopes `ds` at them (from
+    /// [`SlideLaw::monotone_cubic`]), so s and ṡ are continuous and s̈ is bounded; constant
+    /// before the first row and after the last.
+    Hermite { t: Vec<f64>, s: Vec<f64>, ds: Vec<f64> },
 }
 
 impl SlideLaw {
+    /// The monotone piecewise-cubic interpolant of the rows (Fritsch & Carlson 1980). At an
+    /// interior row the slope is the three-point one, exact for a quadratic,
+    /// d_k = (h_k δ_{k−1} + h_{k−1} δ_k) / (h_{k−1} + h_k), with δ the secants and h the
+    /// intervals; it is 0 where the secants differ in sign or one is 0 (a block that comes to
+    /// rest at a row stops there with ṡ = 0), and limited to |d_k| ≤ 3 min(|δ_{k−1}|, |δ_k|),
+    /// Fritsch & Carlson's sufficient condition for the cubic to stay monotone (no overshoot).
+    /// At the ends the one-sided three-point slope, keeping the sign of δ and |d| ≤ 3|δ|, so a
+    /// table that starts from rest as s ∝ t² starts with ṡ = 0.
+    pub fn monotone_cubic(t: Vec<f64>, s: Vec<f64>) -> SlideLaw {
+        let n = t.len().min(s.len());
+        let mut ds = vec![0.0; t.len()];
+        if n == 2 {
+            let d = (s[1] - s[0]) / (t[1] - t[0]);
+            ds[0] = d;
+            ds[1] = d;
+        } else if n > 2 {
+            let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+            let del: Vec<f64> = (0..n - 1).map(|k| (s[k + 1] - s[k]) / h[k]).collect();
+            for k in 1..n - 1 {
+                let (a, b) = (del[k - 1], del[k]);
+                if a * b > 0.0 {
+                    let d = (h[k] * a + h[k - 1] * b) / (h[k - 1] + h[k]);
+                    let cap = 3.0 * a.abs().min(b.abs());
+                    ds[k] = d.signum() * d.abs().min(cap);
+                }
+            }
+            let end = |h0: f64, h1: f64, d0: f64, d1: f64| {
+                let d = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1);
+                if d * d0 <= 0.0 {
+                    0.0
+                } else if d0 * d1 < 0.0 && d.abs() > 3.0 * d0.abs() {
+                    3.0 * d0
+                } else {
+                    d
+                }
+            };
+            ds[0] = end(h[0], h[1], del[0], del[1]);
+            ds[n - 1] = end(h[n - 2], h[n - 3], del[n - 2], del[n - 3]);
+        }
+        SlideLaw::Hermite { t, s, ds }
+    }
+
     /// Displacement and velocity at time `t`: `(s(t), ds/dt)`.
     pub fn eval(&self, t: f64) -> (f64, f64) {
         match self {
@@ -108,6 +155,24 @@ impl SlideLaw {
                 let slope = (ss[i] - ss[i - 1]) / (tt[i] - tt[i - 1]);
                 (ss[i - 1] + slope * (t - tt[i - 1]), slope)
             }
+            SlideLaw::Hermite { t: tt, s: ss, ds } => {
+                let n = tt.len();
+                if t <= tt[0] {
+                    return (ss[0], 0.0);
+                }
+                if t >= tt[n - 1] {
+                    return (ss[n - 1], 0.0);
+                }
+                let i = tt.partition_point(|&ti| ti <= t);
+                let h = tt[i] - tt[i - 1];
+                let del = (ss[i] - ss[i - 1]) / h;
+                let (d0, d1) = (ds[i - 1], ds[i]);
+                // s = s₀ + d₀x + c₂x² + c₃x³ on the segment, x = t − t₀.
+                let c2 = (3.0 * del - 2.0 * d0 - d1) / h;
+                let c3 = (d0 + d1 - 2.0 * del) / (h * h);
+                let x = t - tt[i - 1];
+                (ss[i - 1] + x * (d0 + x * (c2 + x * c3)), d0 + x * (2.0 * c2 + 3.0 * x * c3))
+            }
         }
     }
 
@@ -124,7 +189,7 @@ impl SlideLaw {
                     return bad(format!("block '{block}': LnCosh stop must be ≥ 0 (got {stop})"));
                 }
             }
-            SlideLaw::Table { t, s } => {
+            SlideLaw::Table { t, s } | SlideLaw::Hermite { t, s, .. } => {
                 if t.is_empty() || t.len() != s.len() {
                     return bad(format!(
                         "block '{block}': slide table needs equally long, non-empty t and s ({} vs {})",
@@ -137,6 +202,11 @@ impl SlideLaw {
                 }
                 if t.windows(2).any(|w| w[1] <= w[0]) {
                     return bad(format!("block '{block}': slide table times must increase strictly"));
+                }
+                if let SlideLaw::Hermite { ds, .. } = self {
+                    if ds.len() != t.len() || ds.iter().any(|v| !v.is_finite()) {
+                        return bad(format!("block '{block}': slide table's slopes are not one finite value per row"));
+                    }
                 }
                 // The vertices give the pose at t = 0; a non-zero s(0) would teleport the block.
                 if self.eval(0.0).0.abs() > 1e-12 {

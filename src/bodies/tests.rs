@@ -275,6 +275,52 @@ fn prescribed_ln_cosh() {
 }
 
 #[test]
+fn monotone_cubic_table_is_smooth_exact_on_lines_and_does_not_overshoot() {
+    // A straight line is reproduced exactly, slope included.
+    let t: Vec<f64> = (0..6).map(|k| 0.1 * k as f64).collect();
+    let line = SlideLaw::monotone_cubic(t.clone(), t.iter().map(|x| 2.0 * x).collect());
+    for k in 1..50 {
+        let x = 0.0101 * k as f64;
+        let (s, v) = line.eval(x);
+        assert!((s - 2.0 * x).abs() < 1e-12 && (v - 2.0).abs() < 1e-12, "line at {x}: {s} {v}");
+    }
+    // A block from rest, s = ½at², that stops at a row and stays there: the velocity is
+    // continuous at every row (a linear table jumps there), zero where the table rests, and
+    // s never passes the rest position.
+    let a = 3.0;
+    let tt: Vec<f64> = (0..=20).map(|k| 0.05 * k as f64).collect();
+    let ss: Vec<f64> = tt.iter().map(|&x| 0.5 * a * x.min(0.6).powi(2)).collect();
+    let law = SlideLaw::monotone_cubic(tt.clone(), ss.clone());
+    let rest = 0.5 * a * 0.36;
+    let mut worst_jump: f64 = 0.0;
+    for &tk in &tt[1..tt.len() - 1] {
+        let (_, vm) = law.eval(tk - 1e-9);
+        let (_, vp) = law.eval(tk + 1e-9);
+        worst_jump = worst_jump.max((vp - vm).abs());
+    }
+    let lin = SlideLaw::Table { t: tt.clone(), s: ss.clone() };
+    let lin_jump = (lin.eval(0.3 + 1e-9).1 - lin.eval(0.3 - 1e-9).1).abs();
+    eprintln!("velocity jump at rows: cubic {worst_jump:.2e}, linear {lin_jump:.2e}");
+    assert!(worst_jump < 1e-6 && lin_jump > 0.1);
+    let mut v_err: f64 = 0.0;
+    for k in 0..=1000 {
+        let x = 1e-3 * k as f64;
+        let (s, v) = law.eval(x);
+        assert!(s <= rest + 1e-12 && v >= -1e-12, "overshoot at {x}: s {s}, v {v}");
+        if x < 0.55 {
+            v_err = v_err.max((v - a * x).abs());
+        }
+        if x >= 0.65 {
+            assert!(v.abs() < 1e-12 && (s - rest).abs() < 1e-12);
+        }
+    }
+    // Exact for a quadratic: the velocity up to the last rows before the stop is a·t.
+    eprintln!("max |v − at| before the stop: {v_err:.2e}");
+    assert!(v_err < 1e-9);
+    assert_eq!(law.eval(2.0), (rest, 0.0));
+}
+
+#[test]
 fn prescribed_block_pushes_dynamic_block() {
     // A kinematic pusher moving at constant speed along x pushes a free block on a
     // frictionless floor: the free block ends moving with it.

@@ -255,8 +255,24 @@ pub enum Motion {
     Dynamic,
     /// s(t) = s0·ln cosh(t/t0), s0 = u_t²/a0, t0 = u_t/a0, stopping at `stop` (m along the slope).
     LnCosh { a0: f64, u_t: f64, stop: f64 },
-    /// A CSV table with columns t,s (path relative to the scene file).
-    Table { file: String },
+    /// A CSV table with columns t,s (path relative to the scene file), interpolated between its
+    /// rows as `interpolation` says.
+    Table {
+        file: String,
+        #[serde(default)]
+        interpolation: TableInterpolation,
+    },
+}
+
+/// How a slide table is read between its rows.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub enum TableInterpolation {
+    /// Monotone piecewise cubic (Fritsch & Carlson 1980): s and its velocity continuous, the
+    /// acceleration bounded, no overshoot where the table comes to rest.
+    #[default]
+    MonotoneCubic,
+    /// Straight lines between rows: the velocity jumps at every row.
+    Linear,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -307,7 +307,7 @@ fn shapes(s: &Scene, out: &mut Vec<Problem>) {
                 bad("block.motion.stop".into(), format!("must be zero or positive (got {stop})"));
             }
         }
-        Motion::Table { file } if file.is_empty() => bad("block.motion.file".into(), "empty file name".into()),
+        Motion::Table { file, .. } if file.is_empty() => bad("block.motion.file".into(), "empty file name".into()),
         _ => {}
     }
     if !finite(&b.points) {

@@ -10,7 +10,7 @@ use crate::neighbours::Periodic;
 use crate::output::summary::{Counts, Summary};
 use crate::particles::{Owner, Particles, SurfaceFlag};
 use crate::scene::geometry::{ccw, in_convex, signed_area, solid_geometry, SolidGeometry};
-use crate::scene::{InitialVelocity, LoadedScene, Motion, Scene};
+use crate::scene::{InitialVelocity, LoadedScene, Motion, Scene, TableInterpolation};
 use std::f64::consts::PI;
 
 #[derive(Debug, thiserror::Error)]
@@ -205,9 +205,13 @@ pub fn build(loaded: &LoadedScene) -> Result<Built, BuildError> {
                     dir: [b.direction.0, b.direction.1],
                     law: SlideLaw::LnCosh { a0: *a0, u_t: *u_t, stop: *stop },
                 },
-                Motion::Table { file } => {
+                Motion::Table { file, interpolation } => {
                     let (t, sv) = read_table(&loaded.dir().join(file))?;
-                    MotionDesc::Prescribed { dir: [b.direction.0, b.direction.1], law: SlideLaw::Table { t, s: sv } }
+                    let law = match interpolation {
+                        TableInterpolation::MonotoneCubic => SlideLaw::monotone_cubic(t, sv),
+                        TableInterpolation::Linear => SlideLaw::Table { t, s: sv },
+                    };
+                    MotionDesc::Prescribed { dir: [b.direction.0, b.direction.1], law }
                 }
             };
             let solids: Vec<SolidDesc> = s
