@@ -246,12 +246,25 @@ fn added_mass_of_a_submerged_square_approaches_potential_flow() {
 /// held at P = 0 (`pressure::ROW_SUPPORT`), a gap particle's PPE row with almost no diagonal
 /// gave the block an added mass of 2.1e5 kg/m (it weighs 80 kg/m) and the run blew up at
 /// 3.15 s. (Past about 4.2 s this coarse splash has created more energy than it was given,
-/// with either coupling, and the run is stopped as come apart: `energy::runaway`.)
+/// with either coupling, and the run is stopped as come apart: `energy::runaway`.) The option
+/// `modified.surface_wall_band` keeps the particles out of the gap, so that the guard is not
+/// exercised; with it the run must survive too.
 #[test]
 fn implicit_coupling_survives_a_block_squeezed_against_a_wall() {
+    let banded = scene(
+        "../python/tests/scenes/tiny_splash.ron",
+        &["coupling.scheme=Implicit", "modified.surface_wall_band=0.45"],
+        None,
+        Some(4.0),
+    );
+    let put_back_banded = summary(&run_ok(&banded, "squeezed_block_implicit_band"))["reprojected_particles"].clone();
     let loaded = scene("../python/tests/scenes/tiny_splash.ron", &["coupling.scheme=Implicit"], None, Some(4.0));
     let out = run_ok(&loaded, "squeezed_block_implicit");
     let s = summary(&out);
+    // The band stops the splash's films at the walls before they enter them.
+    let (pb, p0) = (put_back_banded.as_u64().unwrap(), s["reprojected_particles"].as_u64().unwrap());
+    eprintln!("particles put back out of solids: {pb} with the band, {p0} without");
+    assert!(pb < p0, "the band put back {pb} particles, {p0} without it");
     let held = s["ppe"]["held_steps"].as_u64().unwrap();
     let am = s["coupling"]["added_mass"][0].as_f64().unwrap();
     eprintln!("squeezed block: {held} steps held rows, last added mass {am:.2} kg/m");

@@ -115,32 +115,55 @@ impl Solver {
     ) {
         let nf = parts.nf;
         let (trigger, gap) = (0.1 * self.cfg.dx, 0.25 * self.cfg.dx);
-        let (pos, vel) = (&mut parts.pos[..nf], &mut parts.vel[..nf]);
-        pos.par_iter_mut().zip(vel.par_iter_mut()).zip(moved.par_iter_mut()).for_each(|((x, u), moved)| {
-            if !g.contains_in(boxes, *x, -trigger) {
-                return;
-            }
-            let mut best: Option<(f64, usize)> = None;
-            for (e, edge) in g.edges.iter().enumerate() {
-                let d = dist_segment(edge.a, edge.b, *x);
-                if best.is_none_or(|b| d < b.0) {
-                    best = Some((d, e));
+        let band = self.cfg.modified.surface_wall_band * self.cfg.dx;
+        let reach = trigger.max(band);
+        let (pos, vel, flag) = (&mut parts.pos[..nf], &mut parts.vel[..nf], &parts.flag[..nf]);
+        pos.par_iter_mut().zip(vel.par_iter_mut()).zip(moved.par_iter_mut()).enumerate().for_each(
+            |(i, ((x, u), moved))| {
+                if !g.contains_in(boxes, *x, -reach) {
+                    return;
                 }
-            }
-            let Some((_, e)) = best else { return };
-            let edge = g.edges[e];
-            let n = edge.n;
-            let s = (x[0] - edge.a[0]) * n[0] + (x[1] - edge.a[1]) * n[1];
-            if s < gap {
-                x[0] += (gap - s) * n[0];
-                x[1] += (gap - s) * n[1];
-                let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
-                if un < 0.0 {
-                    u[0] -= un * n[0];
-                    u[1] -= un * n[1];
+                if !g.contains_in(boxes, *x, -trigger) {
+                    // In the band only: a surface particle's velocity into the solid is removed.
+                    if flag[i] != SurfaceFlag::Surface {
+                        return;
+                    }
+                    let Some(e) = nearest_edge(g, *x) else { return };
+                    let n = g.edges[e].n;
+                    let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
+                    if un < 0.0 {
+                        u[0] -= un * n[0];
+                        u[1] -= un * n[1];
+                    }
+                    return;
                 }
-                *moved = true;
-            }
-        });
+                let Some(e) = nearest_edge(g, *x) else { return };
+                let edge = g.edges[e];
+                let n = edge.n;
+                let s = (x[0] - edge.a[0]) * n[0] + (x[1] - edge.a[1]) * n[1];
+                if s < gap {
+                    x[0] += (gap - s) * n[0];
+                    x[1] += (gap - s) * n[1];
+                    let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
+                    if un < 0.0 {
+                        u[0] -= un * n[0];
+                        u[1] -= un * n[1];
+                    }
+                    *moved = true;
+                }
+            },
+        );
     }
+}
+
+/// Index of the fluid-facing edge of `g` nearest to `x` (the first of equals).
+fn nearest_edge(g: &SolidGeometry, x: [f64; 2]) -> Option<usize> {
+    let mut best: Option<(f64, usize)> = None;
+    for (e, edge) in g.edges.iter().enumerate() {
+        let d = dist_segment(edge.a, edge.b, x);
+        if best.is_none_or(|b| d < b.0) {
+            best = Some((d, e));
+        }
+    }
+    best.map(|b| b.1)
 }

@@ -565,6 +565,21 @@ pub struct ModifiedOptions {
     /// divergence the incoming divergence is measured with that operator, the one the last
     /// projection answered.
     pub divergence_relaxation: f64,
+    /// Band (in dx) next to a solid within which a free-surface particle loses its velocity
+    /// into the solid (relative to it) at the start of a step, as an inelastic impact, without
+    /// being moved; 0 (the default): off. A surface particle's pressure is the Dirichlet value,
+    /// and the walls' pressure extrapolated from it holds a film's weight but cannot stop its
+    /// fall, so without the band a film falling onto a wall goes into it until
+    /// `keep_out_of_solids` puts it back (dx/10 inside, moved to dx/4 outside): a discrete
+    /// event whose step a round-off change can move (VALIDATION.md, "A slide table read as a
+    /// monotone cubic", "Where two runs perturbed at round-off part"). Booked with the wall
+    /// re-projection in the ledger. At 0.45 (resting water stands dx/2 off a wall) it narrows
+    /// the spread of the Heinrich 4 m trough between runs perturbed at round-off from 1.5–3.8 %
+    /// to 0.2–0.3 %, but leaves its drift with the step (−8.90 / −8.68 / −8.50 / −8.25 cm from
+    /// the default to an eighth of the step at dx 0.036), and two of the option tests of
+    /// `tests/energy.rs` fail with it (the mirrored walls' block peak moves 5.5 % with the
+    /// step): an option, off by default.
+    pub surface_wall_band: f64,
 }
 
 impl Default for ModifiedOptions {
@@ -599,6 +614,7 @@ impl Default for ModifiedOptions {
             projection_tol: 1e-3,
             pressure_floor: Some(0.0),
             divergence_relaxation: 4.0e-3,
+            surface_wall_band: 0.0,
         }
     }
 }
