@@ -143,27 +143,18 @@ impl SlideLaw {
                 }
             }
             SlideLaw::Table { t: tt, s: ss } => {
-                let n = tt.len();
-                if t <= tt[0] {
-                    return (ss[0], 0.0);
-                }
-                if t >= tt[n - 1] {
-                    return (ss[n - 1], 0.0);
-                }
-                // First row with tt[i] > t; the segment [i-1, i] contains t.
-                let i = tt.partition_point(|&ti| ti <= t);
+                let i = match table_segment(tt, ss, t) {
+                    Ok(i) => i,
+                    Err(held) => return held,
+                };
                 let slope = (ss[i] - ss[i - 1]) / (tt[i] - tt[i - 1]);
                 (ss[i - 1] + slope * (t - tt[i - 1]), slope)
             }
             SlideLaw::Hermite { t: tt, s: ss, ds } => {
-                let n = tt.len();
-                if t <= tt[0] {
-                    return (ss[0], 0.0);
-                }
-                if t >= tt[n - 1] {
-                    return (ss[n - 1], 0.0);
-                }
-                let i = tt.partition_point(|&ti| ti <= t);
+                let i = match table_segment(tt, ss, t) {
+                    Ok(i) => i,
+                    Err(held) => return held,
+                };
                 let h = tt[i] - tt[i - 1];
                 let del = (ss[i] - ss[i - 1]) / h;
                 let (d0, d1) = (ds[i - 1], ds[i]);
@@ -216,6 +207,19 @@ impl SlideLaw {
         }
         Ok(())
     }
+}
+
+/// The row i ≥ 1 of a slide table whose segment [t_{i−1}, t_i) holds `t`, or, before the first
+/// row or from the last on, the table's held end `(s, 0)`.
+fn table_segment(tt: &[f64], ss: &[f64], t: f64) -> Result<usize, (f64, f64)> {
+    let n = tt.len();
+    if t <= tt[0] {
+        return Err((ss[0], 0.0));
+    }
+    if t >= tt[n - 1] {
+        return Err((ss[n - 1], 0.0));
+    }
+    Ok(tt.partition_point(|&ti| ti <= t))
 }
 
 /// A rigid block.
