@@ -573,10 +573,11 @@ pub struct ModifiedOptions {
     /// `keep_out_of_solids` puts it back (dx/10 inside, moved to dx/4 outside): a discrete
     /// event whose step a round-off change can move (VALIDATION.md, "A slide table read as a
     /// monotone cubic", "Where two runs perturbed at round-off part"). Booked with the wall
-    /// re-projection in the ledger. At 0.45 (resting water stands dx/2 off a wall) it narrows
-    /// the spread of the Heinrich 4 m trough between runs perturbed at round-off from 1.5–3.8 %
-    /// to 0.2–0.3 %, but leaves its drift with the step (−8.90 / −8.68 / −8.50 / −8.25 cm from
-    /// the default to an eighth of the step at dx 0.036), and two of the option tests of
+    /// re-projection in the ledger. At 0.45 (resting water stands dx/2 off a wall) four of five
+    /// Heinrich runs perturbed at round-off give the 4 m trough within 0.4–0.7 % (1.5–3.8 %
+    /// without it), one of five still lies 2–5 % off, the drift with the step stays (−8.90 /
+    /// −8.68 / −8.48 / −8.25 cm from the default to an eighth of the step at dx 0.036), and two
+    /// of the option tests of
     /// `tests/energy.rs` fail with it (the mirrored walls' block peak moves 5.5 % with the
     /// step): an option, off by default.
     pub surface_wall_band: f64,
