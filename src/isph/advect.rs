@@ -79,7 +79,10 @@ impl Solver {
     /// surface): each is moved along the normal of the solid's nearest fluid-facing edge to
     /// dx/4 outside it, and its velocity into the solid (relative to the solid) is removed.
     /// The test uses the solids' own convex parts, so it is exact at corners, where the
-    /// boundary particles' normals are ambiguous. Returns the number of particles moved.
+    /// boundary particles' normals are ambiguous. With `modified.surface_wall_band` B > 0.1, a
+    /// particle flagged free surface by the last detection that lies within B·dx of a solid
+    /// also loses its velocity into it, without being moved. Returns the number of particles
+    /// moved.
     pub(crate) fn keep_out_of_solids(&mut self, parts: &mut Particles, bodies: &dyn Coupling) -> usize {
         let nf = parts.nf;
         let mut moved = std::mem::take(&mut self.ws.moved);
@@ -123,33 +126,27 @@ impl Solver {
                 if !g.contains_in(boxes, *x, -reach) {
                     return;
                 }
-                if !g.contains_in(boxes, *x, -trigger) {
-                    // In the band only: a surface particle's velocity into the solid is removed.
-                    if flag[i] != SurfaceFlag::Surface {
-                        return;
-                    }
-                    let Some(e) = nearest_edge(g, *x) else { return };
-                    let n = g.edges[e].n;
-                    let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
-                    if un < 0.0 {
-                        u[0] -= un * n[0];
-                        u[1] -= un * n[1];
-                    }
+                // Without a band wider than the trigger, every particle that got here is inside it.
+                let inside = reach == trigger || g.contains_in(boxes, *x, -trigger);
+                if !inside && flag[i] != SurfaceFlag::Surface {
                     return;
                 }
                 let Some(e) = nearest_edge(g, *x) else { return };
                 let edge = g.edges[e];
                 let n = edge.n;
-                let s = (x[0] - edge.a[0]) * n[0] + (x[1] - edge.a[1]) * n[1];
-                if s < gap {
+                if inside {
+                    let s = (x[0] - edge.a[0]) * n[0] + (x[1] - edge.a[1]) * n[1];
+                    if s >= gap {
+                        return;
+                    }
                     x[0] += (gap - s) * n[0];
                     x[1] += (gap - s) * n[1];
-                    let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
-                    if un < 0.0 {
-                        u[0] -= un * n[0];
-                        u[1] -= un * n[1];
-                    }
                     *moved = true;
+                }
+                let un = (u[0] - vw[0]) * n[0] + (u[1] - vw[1]) * n[1];
+                if un < 0.0 {
+                    u[0] -= un * n[0];
+                    u[1] -= un * n[1];
                 }
             },
         );
